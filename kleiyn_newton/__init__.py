@@ -1,0 +1,1 @@
+"""kleiyn-newton: RL for the KLEIYN quadruped on NVIDIA Newton."""

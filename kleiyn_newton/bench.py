@@ -1,0 +1,91 @@
+"""Throughput benchmark: ``python -m kleiyn_newton.bench --worlds 1024 4096``.
+
+Scenario ``stand``: raw physics of KLEIYN PD-held in its standing pose on flat ground, one control step
+(``substeps`` solver steps) captured as a graph, timed with device synchronisation. Reports env-steps/s
+(control steps times worlds per second): the median over repeats and the spread (min..max).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import warp as wp
+
+
+def device_name(device: wp.context.Device) -> str:
+    if device.is_cuda:
+        return device.name  # e.g. "NVIDIA H100 80GB HBM3"
+    return f"CPU ({platform.processor() or platform.machine()})"
+
+
+def time_steps(step, device, steps: int, repeats: int, warmup: int) -> list[float]:
+    """Seconds per call of ``step`` over ``steps`` calls, once per repeat, after ``warmup`` calls."""
+    for _ in range(warmup):
+        step()
+    wp.synchronize_device(device)
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            step()
+        wp.synchronize_device(device)
+        out.append((time.perf_counter() - t0) / steps)
+    return out
+
+
+def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, warmup: int) -> dict:
+    from kleiyn_newton.world import World  # noqa: PLC0415
+
+    t0 = time.perf_counter()
+    world = World(num_worlds, device)
+    world.capture()
+    build_s = time.perf_counter() - t0
+    per_step = time_steps(world.step, world.device, steps, repeats, warmup)
+    rates = sorted(num_worlds / s for s in per_step)
+    return {
+        "scenario": "stand",
+        "worlds": num_worlds,
+        "substeps": world.sim.substeps,
+        "graph": world.graph is not None,
+        "env_steps_per_s": statistics.median(rates),
+        "env_steps_per_s_min": rates[0],
+        "env_steps_per_s_max": rates[-1],
+        "build_and_capture_s": build_s,
+        "device": device_name(world.device),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m kleiyn_newton.bench", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--worlds", type=int, nargs="+", default=[1024, 4096], help="world counts (default: 1024 4096)")
+    p.add_argument("--device", default=None, help="Warp device (default: cuda:0 if present, else cpu)")
+    p.add_argument("--steps", type=int, default=200, help="timed control steps per repeat (default: 200)")
+    p.add_argument("--repeats", type=int, default=5, help="repeats; the median is reported (default: 5)")
+    p.add_argument("--warmup", type=int, default=20, help="untimed control steps first (default: 20)")
+    p.add_argument("--json", type=Path, default=None, help="also write the results to this JSON file")
+    args = p.parse_args(argv)
+    if min(args.worlds) < 1 or args.steps < 1 or args.repeats < 1:
+        p.error("--worlds, --steps and --repeats must be positive")
+    results = []
+    print(f"{'scenario':10s} {'worlds':>7s} {'env-steps/s':>12s} {'spread':>21s}  device", flush=True)
+    for n in args.worlds:
+        r = bench_stand(n, args.device, args.steps, args.repeats, args.warmup)
+        results.append(r)
+        spread = f"{r['env_steps_per_s_min']:,.0f}..{r['env_steps_per_s_max']:,.0f}"
+        print(f"{r['scenario']:10s} {n:7d} {r['env_steps_per_s']:12,.0f} {spread:>21s}  {r['device']}", flush=True)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2))
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Warp kernels of the environments: control, observations, rewards, resets, curriculum, randomisation."""

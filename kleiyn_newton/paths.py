@@ -1,0 +1,7 @@
+"""Where the repository keeps its committed artefacts."""
+
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+USD_DIR = REPO_ROOT / "assets" / "usd"
+ROBOT_USD = USD_DIR / "kleiyn.usda"

@@ -1,0 +1,305 @@
+"""Newton worlds of KLEIYN: load the USD once, replicate it into N worlds, build SolverMuJoCo, step on one device.
+
+``World(num_worlds, device)`` is the physics layer under the environments: it owns the model, the solver, the two
+states and the control, steps one control period (``substeps`` physics steps) with a CUDA graph where available,
+and exposes :class:`RobotIndex`, the named index maps into Newton's flat per-world arrays, so that kernels never
+hard-code an index.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+import newton
+from newton.solvers import SolverMuJoCo
+
+from kleiyn_newton import robot as spec_mod
+from kleiyn_newton.assets.robot import ROBOT_PRIM, WAIST_VARIANT_SET
+from kleiyn_newton.paths import ROBOT_USD
+from kleiyn_newton.robot import SPEC, STANDING_HEIGHT, RobotSpec
+
+
+def resolve_device(device: str | None = None) -> wp.context.Device:
+    """``None`` means CUDA when a CUDA device is present, else the CPU. Raises ValueError on an unknown name."""
+    if device is None:
+        device = "cuda:0" if wp.is_cuda_available() else "cpu"
+    try:
+        return wp.get_device(device)
+    except Exception as exc:  # Warp raises a bare RuntimeError for unknown or absent devices
+        known = ", ".join(str(d) for d in wp.get_devices())
+        raise ValueError(f"unknown device {device!r} (available: {known})") from exc
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Physics settings of one control step."""
+
+    substeps: int = spec_mod.SIM_SUBSTEPS
+    control_dt: float = spec_mod.CONTROL_DT
+    use_mujoco_contacts: bool = True  # False: Newton's CollisionPipeline (needed for concave meshes)
+    solver: str = "newton"
+    # Elliptic friction cones with a high impratio: with MuJoCo's default (pyramidal, impratio 1) soft friction
+    # lets loaded feet creep, and the standing robot's feet slid 10 cm apart in 10 s; bracing between walls rests
+    # entirely on friction holding.
+    cone: str = "elliptic"
+    impratio: float = 100.0
+    integrator: str = "implicitfast"
+    iterations: int = 20
+    ls_iterations: int = 20
+    nconmax: int | None = 64  # contacts per world
+    njmax: int | None = 256  # constraint rows per world
+    use_graph: bool = True  # capture the control step as a graph (CUDA with a mempool, or the CPU)
+
+    @property
+    def dt(self) -> float:
+        return self.control_dt / self.substeps
+
+
+def open_robot_stage(waist: bool = True, path: Path = ROBOT_USD):
+    """Open the robot USD with the waist variant selected in the session layer (the file itself is untouched)."""
+    from pxr import Usd  # noqa: PLC0415  (usd-core is heavy; import where used)
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"robot USD not found: {path} (generate it with `python -m kleiyn_newton.assets`)")
+    stage = Usd.Stage.Open(str(path))
+    stage.SetEditTarget(stage.GetSessionLayer())
+    stage.GetPrimAtPath(ROBOT_PRIM).GetVariantSet(WAIST_VARIANT_SET).SetVariantSelection(
+        "active" if waist else "locked"
+    )
+    return stage
+
+
+def robot_builder(
+    waist: bool = True, path: Path = ROBOT_USD, spec: RobotSpec = SPEC, gravity: float = 9.81
+) -> newton.ModelBuilder:
+    """One KLEIYN from its USD, standing in its default pose with the waist at ``STANDING_HEIGHT``. ``gravity``
+    [m/s^2, downward] becomes the gravity of every world replicated from this builder."""
+    builder = newton.ModelBuilder(up_axis=newton.Axis.Z, gravity=(0.0, 0.0, -gravity))
+    SolverMuJoCo.register_custom_attributes(builder)
+    builder.add_usd(open_robot_stage(waist, path), enable_self_collisions=False)
+    labels = [lbl.rsplit("/", 1)[-1] for lbl in builder.body_label]
+    if labels != list(spec.link_names):
+        raise ValueError(f"robot USD {path} does not match the spec: links {labels} != {list(spec.link_names)}")
+    # Default pose: root (front body frame = waist) at standing height, level; joints at their default angles.
+    q_start = builder.joint_q_start
+    for j, lbl in enumerate(builder.joint_label):
+        name = lbl.rsplit("/", 1)[-1]
+        if builder.joint_type[j] == newton.JointType.FREE:
+            builder.joint_q[q_start[j] : q_start[j] + 7] = [0.0, 0.0, STANDING_HEIGHT, 0.0, 0.0, 0.0, 1.0]
+        elif builder.joint_type[j] == newton.JointType.REVOLUTE:
+            builder.joint_q[q_start[j]] = spec.joint(name).default
+    return builder
+
+
+@dataclass(frozen=True)
+class RobotIndex:
+    """Named index maps of one world's block in Newton's flat arrays. World ``w``'s entry ``i`` of an array with
+    ``k`` entries per world is at ``w * k + i``.
+
+    * ``joint_names``: the actuated joints in model DOF order (13; 12 without the waist). Their coordinates in
+      ``joint_q`` start at ``ROOT_COORDS`` (7: position, quaternion xyzw) and their velocities in ``joint_qd`` at
+      ``ROOT_DOFS`` (6: linear, angular), one per joint, in this order.
+    * ``spec_joint_dof``: for each of the spec's 13 joints, its joint index within ``joint_names`` or -1 where the
+      variant locks it, so that every observation and action keeps the spec's 13-joint layout.
+    * ``link_names`` / ``body``: the 18 links in body order.
+    """
+
+    ROOT_COORDS = 7
+    ROOT_DOFS = 6
+
+    num_worlds: int
+    waist: bool
+    joint_names: tuple[str, ...]
+    link_names: tuple[str, ...]
+    coords_per_world: int
+    dofs_per_world: int
+    bodies_per_world: int
+    shapes_per_world: int
+    spec_joint_dof: tuple[int, ...]
+    foot_shapes: tuple[int, ...]  # per-world shape index of each foot collider, in LEGS order
+    shape_body: tuple[int, ...] = field(repr=False)  # per-world body index of every per-world shape
+
+    @classmethod
+    def from_model(cls, model: newton.Model, spec: RobotSpec = SPEC) -> RobotIndex:
+        n = model.world_count
+        names = lambda labels: [lbl.rsplit("/", 1)[-1] for lbl in labels]  # noqa: E731
+        bodies = model.body_count // n
+        links = names(model.body_label[:bodies])
+        jt = model.joint_type.numpy()[: model.joint_count // n]
+        joints = [nm for nm, t in zip(names(model.joint_label[: len(jt)]), jt) if t == int(newton.JointType.REVOLUTE)]
+        shape_world = model.shape_world.numpy()
+        own = np.flatnonzero(shape_world == 0)  # world 0's shapes; every world repeats the same layout
+        shape_body = model.shape_body.numpy()[own]
+        body_of = {name: i for i, name in enumerate(links)}
+        foot_shapes = tuple(
+            int(np.flatnonzero(shape_body == body_of[f])[0]) for f in spec_mod.FOOT_LINKS
+        )  # relative to world 0's first shape
+        return cls(
+            num_worlds=n,
+            waist=spec_mod.WAIST_JOINT in joints,
+            joint_names=tuple(joints),
+            link_names=tuple(links),
+            coords_per_world=model.joint_coord_count // n,
+            dofs_per_world=model.joint_dof_count // n,
+            bodies_per_world=bodies,
+            shapes_per_world=len(own),
+            spec_joint_dof=tuple(joints.index(j) if j in joints else -1 for j in spec.joint_names),
+            foot_shapes=foot_shapes,
+            shape_body=tuple(int(b) for b in shape_body),
+        )
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.joint_names)
+
+    def body(self, name: str) -> int:
+        return self.link_names.index(name)
+
+    def bodies(self, names) -> tuple[int, ...]:
+        return tuple(self.body(n) for n in names)
+
+    def joint(self, name: str) -> int:
+        """Index of an actuated joint among ``joint_names``; its coordinate is ``ROOT_COORDS + joint(name)``."""
+        return self.joint_names.index(name)
+
+    @property
+    def foot_bodies(self) -> tuple[int, ...]:
+        return self.bodies(spec_mod.FOOT_LINKS)
+
+    @property
+    def contact_penalized_bodies(self) -> tuple[int, ...]:
+        return self.bodies(spec_mod.CONTACT_PENALIZED_LINKS)
+
+    @property
+    def leg_joints(self) -> tuple[tuple[int, int, int], ...]:
+        """(collar, hip, knee) joint indices of each leg, in LEGS order."""
+        return tuple(
+            tuple(self.joint(f"{leg}_{kind}") for kind in spec_mod.LEG_JOINT_KINDS) for leg in spec_mod.LEGS
+        )
+
+    def array(self, values, device, dtype=wp.int32) -> wp.array:
+        """A device array of index values, for kernel inputs."""
+        return wp.array(np.asarray(values), dtype=dtype, device=device)
+
+
+def _solver_kwargs(sim: SimConfig) -> dict:
+    return dict(
+        use_mujoco_contacts=sim.use_mujoco_contacts,
+        solver=sim.solver,
+        cone=sim.cone,
+        impratio=sim.impratio,
+        integrator=sim.integrator,
+        iterations=sim.iterations,
+        ls_iterations=sim.ls_iterations,
+        nconmax=sim.nconmax,
+        njmax=sim.njmax,
+    )
+
+
+class World:
+    """``num_worlds`` copies of KLEIYN on the ground plane, stepped together by SolverMuJoCo on one device.
+
+    ``step()`` advances one control period. ``control.joint_target_q`` holds the PD targets (coordinate layout);
+    ``state_0`` is always the current state (the same object after every step, so torch views of it stay valid).
+    """
+
+    def __init__(
+        self,
+        num_worlds: int,
+        device: str | None = None,
+        *,
+        waist: bool = True,
+        sim: SimConfig | None = None,
+        ground_friction: float = 1.0,
+        gravity: float = 9.81,
+        robot_usd: Path = ROBOT_USD,
+    ):
+        if num_worlds < 1:
+            raise ValueError(f"num_worlds must be >= 1, got {num_worlds}")
+        self.sim = sim or SimConfig()
+        self.device = resolve_device(device)
+        self.num_worlds = num_worlds
+        robot = robot_builder(waist, robot_usd, gravity=gravity)
+        scene = newton.ModelBuilder(up_axis=newton.Axis.Z, gravity=(0.0, 0.0, -gravity))
+        SolverMuJoCo.register_custom_attributes(scene)
+        scene.replicate(robot, num_worlds)  # all worlds at the origin; they never collide with each other
+        ground = newton.ModelBuilder.ShapeConfig(mu=ground_friction)
+        scene.add_ground_plane(cfg=ground, label="ground")
+        with wp.ScopedDevice(self.device):
+            self.model = scene.finalize(device=self.device)
+            self.solver = SolverMuJoCo(self.model, **_solver_kwargs(self.sim))
+            # Applied joint torques (after the effort clip), written on the last substep of each control step.
+            self.observables = self.solver.observables({SolverMuJoCo.ObservableKind.QFRC_ACTUATOR})
+            self.state_0 = self.model.state()
+            self.state_1 = self.model.state()
+            self.control = self.model.control()
+            newton.eval_fk(self.model, self.model.joint_q, self.model.joint_qd, self.state_0)
+            if self.sim.use_mujoco_contacts:
+                self.collision_pipeline, self.contacts = None, None
+            else:
+                self.collision_pipeline = newton.CollisionPipeline(self.model)
+                self.contacts = self.collision_pipeline.contacts()
+        self.index = RobotIndex.from_model(self.model)
+        self.graph = None
+
+    # -- stepping ----------------------------------------------------------------------------------------------
+    def simulate(self) -> None:
+        """One control period of physics: ``substeps`` solver steps, eagerly."""
+        n, dt = self.sim.substeps, self.sim.dt
+        for i in range(n):
+            self.state_0.clear_forces()
+            if self.collision_pipeline is not None:
+                self.collision_pipeline.collide(self.state_0, self.contacts)
+            obs = self.observables if i == n - 1 else None
+            self.solver.step(self.state_0, self.state_1, self.control, self.contacts, dt, observables=obs)
+            if i == n - 1 and n % 2 == 1:
+                self.state_0.assign(self.state_1)  # odd count: copy back so state_0 stays the same object
+            else:
+                self.state_0, self.state_1 = self.state_1, self.state_0
+
+    @property
+    def can_capture(self) -> bool:
+        return self.sim.use_graph and (self.device.is_cpu or self.device.is_mempool_enabled)
+
+    def capture(self, fn=None) -> None:
+        """Record ``fn`` (default: ``simulate``) as a graph; ``step()`` then replays it. Runs ``fn`` once eagerly
+        first, which compiles the kernels and creates the solver's lazy buffers (and advances the state once)."""
+        fn = fn or self.simulate
+        if not self.can_capture:
+            self.graph, self._step_fn = None, fn
+            return
+        with wp.ScopedDevice(self.device):
+            fn()
+            with wp.ScopedCapture() as capture:
+                fn()
+        self.graph, self._step_fn = capture.graph, fn
+
+    def step(self) -> None:
+        """Advance one control period (replaying the captured graph if there is one)."""
+        if self.graph is not None:
+            wp.capture_launch(self.graph)
+        else:
+            with wp.ScopedDevice(self.device):
+                getattr(self, "_step_fn", self.simulate)()
+
+    # -- views -------------------------------------------------------------------------------------------------
+    def joint_q(self) -> np.ndarray:
+        """Host copy of the current coordinates, shape (worlds, coords_per_world). For tests and tools only."""
+        return self.state_0.joint_q.numpy().reshape(self.num_worlds, -1).copy()  # .numpy() is a view on the CPU
+
+    def joint_qd(self) -> np.ndarray:
+        return self.state_0.joint_qd.numpy().reshape(self.num_worlds, -1).copy()
+
+    @property
+    def joint_torque(self) -> wp.array:
+        """Applied generalized forces of the last substep, ``dofs_per_world`` per world (root DOFs are zero)."""
+        return self.observables.qfrc_actuator
+
+    def body_q(self) -> np.ndarray:
+        """Host copy of every link's world transform (px py pz qx qy qz qw), shape (worlds, links, 7)."""
+        return self.state_0.body_q.numpy().reshape(self.num_worlds, self.index.bodies_per_world, 7).copy()
