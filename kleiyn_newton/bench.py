@@ -8,6 +8,7 @@ Scenario ``stand``: raw physics of KLEIYN PD-held in its standing pose on flat g
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import platform
 import statistics
@@ -39,11 +40,31 @@ def time_steps(step, device, steps: int, repeats: int, warmup: int) -> list[floa
     return out
 
 
-def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, warmup: int) -> dict:
+def parse_overrides(items: list[str], cls) -> dict:
+    """``key=value`` strings to typed keyword arguments of dataclass ``cls`` (values cast to the field's type)."""
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or key not in fields:
+            raise ValueError(f"bad override {item!r}: expected key=value with key in {sorted(fields)}")
+        default = getattr(cls(), key)
+        if value.lower() == "none":
+            out[key] = None
+        elif isinstance(default, bool):
+            out[key] = value.lower() in ("1", "true", "yes", "on")
+        elif default is None:
+            out[key] = int(value)
+        else:
+            out[key] = type(default)(value)
+    return out
+
+
+def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, warmup: int, sim=None) -> dict:
     from kleiyn_newton.world import World  # noqa: PLC0415
 
     t0 = time.perf_counter()
-    world = World(num_worlds, device)
+    world = World(num_worlds, device, sim=sim)
     world.capture()
     build_s = time.perf_counter() - t0
     per_step = time_steps(world.step, world.device, steps, repeats, warmup)
@@ -69,14 +90,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=200, help="timed control steps per repeat (default: 200)")
     p.add_argument("--repeats", type=int, default=5, help="repeats; the median is reported (default: 5)")
     p.add_argument("--warmup", type=int, default=20, help="untimed control steps first (default: 20)")
+    p.add_argument("--sim", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="SimConfig overrides, e.g. --sim cone=pyramidal impratio=1 iterations=10")
     p.add_argument("--json", type=Path, default=None, help="also write the results to this JSON file")
     args = p.parse_args(argv)
     if min(args.worlds) < 1 or args.steps < 1 or args.repeats < 1:
         p.error("--worlds, --steps and --repeats must be positive")
+    from kleiyn_newton.world import SimConfig  # noqa: PLC0415
+
+    try:
+        sim = SimConfig(**parse_overrides(args.sim, SimConfig))
+    except ValueError as exc:
+        p.error(str(exc))
     results = []
     print(f"{'scenario':10s} {'worlds':>7s} {'env-steps/s':>12s} {'spread':>21s}  device", flush=True)
     for n in args.worlds:
-        r = bench_stand(n, args.device, args.steps, args.repeats, args.warmup)
+        r = bench_stand(n, args.device, args.steps, args.repeats, args.warmup, sim)
+        r["sim"] = dataclasses.asdict(sim)
         results.append(r)
         spread = f"{r['env_steps_per_s_min']:,.0f}..{r['env_steps_per_s_max']:,.0f}"
         print(f"{r['scenario']:10s} {n:7d} {r['env_steps_per_s']:12,.0f} {spread:>21s}  {r['device']}", flush=True)
