@@ -16,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import warp as wp
 
 
@@ -48,29 +49,63 @@ def parse_overrides(items: list[str], cls) -> dict:
         key, sep, value = item.partition("=")
         if not sep or key not in fields:
             raise ValueError(f"bad override {item!r}: expected key=value with key in {sorted(fields)}")
-        default = getattr(cls(), key)
+        kind = str(fields[key].type)  # e.g. "bool | None" (annotations are strings here)
         if value.lower() == "none":
             out[key] = None
-        elif isinstance(default, bool):
-            out[key] = value.lower() in ("1", "true", "yes", "on")
-        elif default is None:
-            out[key] = int(value)
+        elif "bool" in kind:
+            if value.lower() not in ("true", "false", "1", "0"):
+                raise ValueError(f"bad override {item!r}: {key} takes true or false")
+            out[key] = value.lower() in ("true", "1")
         else:
-            out[key] = type(default)(value)
+            cast = next(t for name, t in (("int", int), ("float", float), ("str", str)) if name in kind)
+            out[key] = cast(value)
     return out
 
 
-def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, warmup: int, sim=None) -> dict:
+def terrain_path(name: str) -> Path | None:
+    """A committed terrain by name, ``flat`` (no terrain), or a USD path."""
+    from kleiyn_newton import paths  # noqa: PLC0415
+
+    if name == "flat":
+        return None
+    committed = {"climb_grid": paths.CLIMB_GRID_USD, "climb_eval": paths.CLIMB_EVAL_USD, "walk_grid": paths.WALK_GRID_USD}
+    if name == "climb_grid_boxes":  # temporary, issue 3's comparison
+        from kleiyn_newton.bench_terrain_boxes import write_box_grid  # noqa: PLC0415
+
+        return write_box_grid(Path("/tmp/kleiyn_climb_grid_boxes.usda"))
+    if name == "climb_grid_merged":  # temporary, issue 3's comparison: the whole grid as one mesh
+        import trimesh  # noqa: PLC0415
+
+        from kleiyn_newton import terrain  # noqa: PLC0415
+        from kleiyn_newton.assets.terrain import write_terrain_usd  # noqa: PLC0415
+
+        grid = terrain.chimney_grid()
+        grid.meshes = [("all", trimesh.util.concatenate([m for _, m in grid.meshes]))]
+        return write_terrain_usd(grid, Path("/tmp/kleiyn_climb_grid_merged.usdc"))
+    return committed.get(name, Path(name))
+
+
+def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, warmup: int, sim=None,
+                terrain: str = "flat") -> dict:
+    """Every world standing in its default pose; on a terrain, world i starts at cell i mod cells."""
+    from kleiyn_newton.assets.terrain import read_cell_table  # noqa: PLC0415
     from kleiyn_newton.world import World  # noqa: PLC0415
 
     t0 = time.perf_counter()
-    world = World(num_worlds, device, sim=sim)
+    path = terrain_path(terrain)
+    origins = None
+    if path is not None:
+        table = read_cell_table(path)
+        origins = table.origins[np.arange(num_worlds) % table.num_cells]
+    world = World(num_worlds, device, sim=sim, terrain=path, origins=origins)
     world.capture()
     build_s = time.perf_counter() - t0
     per_step = time_steps(world.step, world.device, steps, repeats, warmup)
     rates = sorted(num_worlds / s for s in per_step)
     return {
         "scenario": "stand",
+        "terrain": terrain,
+        "mujoco_contacts": world.sim.use_mujoco_contacts,
         "worlds": num_worlds,
         "substeps": world.sim.substeps,
         "graph": world.graph is not None,
@@ -92,6 +127,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--warmup", type=int, default=20, help="untimed control steps first (default: 20)")
     p.add_argument("--sim", nargs="*", default=[], metavar="KEY=VALUE",
                    help="SimConfig overrides, e.g. --sim cone=pyramidal impratio=1 iterations=10")
+    p.add_argument("--terrain", nargs="+", default=["flat"],
+                   help="flat, climb_grid, climb_eval, walk_grid or a terrain USD path; several run in turn")
     p.add_argument("--json", type=Path, default=None, help="also write the results to this JSON file")
     args = p.parse_args(argv)
     if min(args.worlds) < 1 or args.steps < 1 or args.repeats < 1:
@@ -103,13 +140,17 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         p.error(str(exc))
     results = []
-    print(f"{'scenario':10s} {'worlds':>7s} {'env-steps/s':>12s} {'spread':>21s}  device", flush=True)
-    for n in args.worlds:
-        r = bench_stand(n, args.device, args.steps, args.repeats, args.warmup, sim)
-        r["sim"] = dataclasses.asdict(sim)
-        results.append(r)
-        spread = f"{r['env_steps_per_s_min']:,.0f}..{r['env_steps_per_s_max']:,.0f}"
-        print(f"{r['scenario']:10s} {n:7d} {r['env_steps_per_s']:12,.0f} {spread:>21s}  {r['device']}", flush=True)
+    print(f"{'scenario':10s} {'terrain':18s} {'contacts':8s} {'worlds':>7s} {'env-steps/s':>12s} {'spread':>21s}  device",
+          flush=True)
+    for terrain in args.terrain:
+        for n in args.worlds:
+            r = bench_stand(n, args.device, args.steps, args.repeats, args.warmup, sim, terrain)
+            r["sim"] = dataclasses.asdict(sim)
+            results.append(r)
+            spread = f"{r['env_steps_per_s_min']:,.0f}..{r['env_steps_per_s_max']:,.0f}"
+            contacts = "mujoco" if r["mujoco_contacts"] else "newton"
+            print(f"{r['scenario']:10s} {terrain:18s} {contacts:8s} {n:7d} {r['env_steps_per_s']:12,.0f} {spread:>21s}"
+                  f"  {r['device']}", flush=True)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(results, indent=2))

@@ -5,3 +5,6 @@ from pathlib import Path
 REPO_ROOT = Path(__file__).resolve().parents[1]
 USD_DIR = REPO_ROOT / "assets" / "usd"
 ROBOT_USD = USD_DIR / "kleiyn.usda"
+CLIMB_GRID_USD = USD_DIR / "terrain_climb_grid.usdc"
+CLIMB_EVAL_USD = USD_DIR / "terrain_climb_eval.usdc"
+WALK_GRID_USD = USD_DIR / "terrain_walk_grid.usdc"

@@ -8,7 +8,7 @@ hard-code an index.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +19,7 @@ from newton.solvers import SolverMuJoCo
 
 from kleiyn_newton import robot as spec_mod
 from kleiyn_newton.assets.robot import ROBOT_PRIM, WAIST_VARIANT_SET
+from kleiyn_newton.assets.terrain import TERRAIN_FRICTION, read_cell_table
 from kleiyn_newton.paths import ROBOT_USD
 from kleiyn_newton.robot import SPEC, STANDING_HEIGHT, RobotSpec
 
@@ -40,7 +41,9 @@ class SimConfig:
 
     substeps: int = spec_mod.SIM_SUBSTEPS
     control_dt: float = spec_mod.CONTROL_DT
-    use_mujoco_contacts: bool = True  # False: Newton's CollisionPipeline (needed for concave meshes)
+    # MuJoCo's own collision (True) or Newton's CollisionPipeline (False, needed for concave terrain meshes);
+    # None: MuJoCo's unless the scene has meshes.
+    use_mujoco_contacts: bool | None = None
     solver: str = "newton"
     # Elliptic friction cones with a high impratio: with MuJoCo's default (pyramidal, impratio 1) soft friction
     # lets loaded feet creep, and the standing robot's feet slid 10 cm apart in 10 s; bracing between walls rests
@@ -53,6 +56,7 @@ class SimConfig:
     nconmax: int | None = 64  # contacts per world
     njmax: int | None = 256  # constraint rows per world
     use_graph: bool = True  # capture the control step as a graph (CUDA with a mempool, or the CPU)
+    broad_phase: str | None = None  # Newton's pipeline only: "explicit" (its default), "sap" or "nxn"
 
     @property
     def dt(self) -> float:
@@ -202,10 +206,13 @@ def _solver_kwargs(sim: SimConfig) -> dict:
 
 
 class World:
-    """``num_worlds`` copies of KLEIYN on the ground plane, stepped together by SolverMuJoCo on one device.
+    """``num_worlds`` copies of KLEIYN stepped together by SolverMuJoCo on one device, on the ground plane and,
+    optionally, a terrain USD (static meshes shared by every world; robots of different worlds never touch).
 
-    ``step()`` advances one control period. ``control.joint_target_q`` holds the PD targets (coordinate layout);
-    ``state_0`` is always the current state (the same object after every step, so torch views of it stay valid).
+    ``origins`` (worlds x 3) places each world's waist; by default every world starts at the terrain's first cell
+    (or above the world origin on flat ground). ``step()`` advances one control period. ``control.joint_target_q``
+    holds the PD targets (coordinate layout); ``state_0`` is always the current state (the same object after every
+    step, so torch views of it stay valid).
     """
 
     def __init__(
@@ -215,23 +222,48 @@ class World:
         *,
         waist: bool = True,
         sim: SimConfig | None = None,
-        ground_friction: float = 1.0,
+        terrain: Path | str | None = None,
+        origins: np.ndarray | None = None,
+        ground_friction: float = TERRAIN_FRICTION,
         gravity: float = 9.81,
         robot_usd: Path = ROBOT_USD,
     ):
         if num_worlds < 1:
             raise ValueError(f"num_worlds must be >= 1, got {num_worlds}")
-        self.sim = sim or SimConfig()
         self.device = resolve_device(device)
         self.num_worlds = num_worlds
         robot = robot_builder(waist, robot_usd, gravity=gravity)
         scene = newton.ModelBuilder(up_axis=newton.Axis.Z, gravity=(0.0, 0.0, -gravity))
         SolverMuJoCo.register_custom_attributes(scene)
-        scene.replicate(robot, num_worlds)  # all worlds at the origin; they never collide with each other
+        scene.replicate(robot, num_worlds)  # all worlds share one space; they never collide with each other
         ground = newton.ModelBuilder.ShapeConfig(mu=ground_friction)
         scene.add_ground_plane(cfg=ground, label="ground")
+        self.terrain = None
+        if terrain is not None:
+            terrain = Path(terrain)
+            if not terrain.is_file():
+                raise FileNotFoundError(f"terrain USD not found: {terrain}")
+            self.terrain = read_cell_table(terrain)
+            scene.add_usd(str(terrain))  # static meshes, outside any world: shared by all
+        has_meshes = any(t == newton.GeoType.MESH for t in scene.shape_type)
+        sim = sim or SimConfig()
+        if sim.use_mujoco_contacts is None:
+            # MuJoCo's own collision treats a mesh as its convex hull, which fills a chimney: meshes need Newton's.
+            sim = replace(sim, use_mujoco_contacts=not has_meshes)
+        elif sim.use_mujoco_contacts and has_meshes:
+            raise ValueError("terrain meshes need Newton's collision pipeline (SimConfig.use_mujoco_contacts=False)")
+        self.sim = sim
+        if origins is None:
+            first = self.terrain.origins[0] if self.terrain is not None else (0.0, 0.0, STANDING_HEIGHT)
+            origins = np.tile(np.asarray(first, dtype=np.float64), (num_worlds, 1))
+        origins = np.asarray(origins, dtype=np.float64)
+        if origins.shape != (num_worlds, 3):
+            raise ValueError(f"origins must have shape ({num_worlds}, 3), got {origins.shape}")
         with wp.ScopedDevice(self.device):
             self.model = scene.finalize(device=self.device)
+            q = self.model.joint_q.numpy().reshape(num_worlds, -1)
+            q[:, :3] = origins
+            self.model.joint_q.assign(q.ravel())
             self.solver = SolverMuJoCo(self.model, **_solver_kwargs(self.sim))
             # Applied joint torques (after the effort clip), written on the last substep of each control step.
             self.observables = self.solver.observables({SolverMuJoCo.ObservableKind.QFRC_ACTUATOR})
@@ -242,7 +274,7 @@ class World:
             if self.sim.use_mujoco_contacts:
                 self.collision_pipeline, self.contacts = None, None
             else:
-                self.collision_pipeline = newton.CollisionPipeline(self.model)
+                self.collision_pipeline = newton.CollisionPipeline(self.model, broad_phase=self.sim.broad_phase)
                 self.contacts = self.collision_pipeline.contacts()
         self.index = RobotIndex.from_model(self.model)
         self.graph = None

@@ -1,0 +1,413 @@
+"""Terrain geometry: the CGCL chimney cell, its curriculum grid, and the walking terrains (trimesh meshes + cell
+tables). ``kleiyn_newton.assets.terrain`` writes them to USD; the environments read the cell tables back from it.
+
+Chimney cell (paper, "Contact-Guided Curriculum Learning"): two parallel walls along y facing each other across a
+gap ``width`` (between the wall surfaces) in x, ``height`` tall and ``length`` long, standing on the floor (the
+ground plane, z = 0). Each wall's junction with the floor is a quarter ellipse of vertical radius ``arc_height``
+(1.0 m) and horizontal radius ``radius`` (r; 0 gives a sharp corner), so the floor between the walls is U-shaped.
+Each wall is a closed solid (Newton's mesh collision is one-sided: every face the robot can reach points outward).
+Wall roughness is a seeded, bounded displacement of the inner face along its normal (value noise on a lattice of
+spacing ``roughness_scale``, amplitude ``roughness``).
+
+A grid holds cells as levels x columns, as legged_gym's terrain does; each cell has an origin, where a robot starts
+in its standing pose, so a curriculum moves a world between cells by choosing another origin at its reset.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import trimesh
+
+from kleiyn_newton.robot import FOOT_RADIUS, HIP_X, STANDING_HEIGHT
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Chimney cell
+# ---------------------------------------------------------------------------------------------------------------------
+
+ARC_SEGMENTS = 32  # chord sagitta < 0.5 mm for r = 0.3 m at the tight (floor) end of the arc
+WALL_THICKNESS = 0.2
+
+
+@dataclass(frozen=True)
+class ChimneyCell:
+    width: float = 1.0  # [m] gap between the two wall surfaces
+    radius: float = 0.30  # [m] horizontal radius r of the junction ellipse
+    roughness: float = 0.0  # [m] bound of the wall-surface displacement
+    roughness_scale: float = 0.30  # [m] lattice spacing of the displacement noise
+    length: float = 3.5  # [m] along y; the real robot fell off a wall's edge, so walls are finite
+    height: float = 4.0  # [m] wall top
+    arc_height: float = 1.0  # [m] vertical radius of the junction ellipse
+    seed: int = 0
+
+    def __post_init__(self):
+        if not 0.2 < self.width < 3.0:
+            raise ValueError(f"chimney width {self.width} m outside (0.2, 3.0)")
+        if not 0.0 <= self.radius < self.width / 2:
+            raise ValueError(f"junction radius {self.radius} m must be in [0, width/2)")
+        if self.roughness < 0 or self.roughness_scale <= 0 or self.length <= 0:
+            raise ValueError("roughness must be >= 0, roughness_scale and length > 0")
+
+    def floor_height(self, x: np.ndarray | float) -> np.ndarray:
+        """Height of the U-shaped floor at lateral offset ``x`` from the cell centre (smooth cell, no roughness)."""
+        d = self.width / 2 - np.abs(np.asarray(x, dtype=np.float64))  # distance from the nearer wall
+        if self.radius == 0.0:
+            return np.where(d >= 0, 0.0, self.height)
+        c = np.clip((self.radius - d) / self.radius, 0.0, 1.0)
+        return np.where(d < 0, self.height, self.arc_height * (1.0 - np.sqrt(1.0 - c * c)))
+
+    def profile(self) -> tuple[np.ndarray, np.ndarray, int]:
+        """The left (-x) wall's cross-section in the (x, z) plane, a counter-clockwise polygon: the inner face from
+        the arc's floor end up to the wall top, then the outer top and bottom corners (the bottom edge closes it).
+        Returns (points (P, 2), inner-face normals (I, 2) pointing into the gap, I = inner-face point count)."""
+        w2, r, rv, h = self.width / 2, self.radius, self.arc_height, self.height
+        phi = np.linspace(math.pi / 2, 0.0, ARC_SEGMENTS + 1)
+        arc = np.stack([-w2 + r - r * np.cos(phi), rv - rv * np.sin(phi)], axis=1)
+        # Inner-face normals (pointing into the gap) of the ellipse (x-cx)^2/r^2 + (z-cz)^2/rv^2 = 1 are -grad.
+        if r > 0:
+            n_arc = np.stack([np.cos(phi) / r, np.sin(phi) / rv], axis=1)
+        else:
+            n_arc = np.tile([1.0, 0.0], (len(phi), 1))
+        n_arc /= np.linalg.norm(n_arc, axis=1, keepdims=True)
+        dz = self._face_spacing()
+        nz = max(1, math.ceil((h - rv) / dz)) if self.roughness > 0 else 1
+        zs = np.linspace(rv, h, nz + 1)[1:]
+        face = np.stack([np.full_like(zs, -w2), zs], axis=1)
+        inner = np.concatenate([arc, face])
+        normals = np.concatenate([n_arc, np.tile([1.0, 0.0], (len(zs), 1))])
+        outer = np.array([[-w2 - WALL_THICKNESS, h], [-w2 - WALL_THICKNESS, 0.0]])
+        return np.concatenate([inner, outer]), normals, len(inner)
+
+    def _face_spacing(self) -> float:
+        return min(0.1, self.roughness_scale / 3.0)
+
+    def displacement(self, y: np.ndarray, z: np.ndarray, side: int) -> np.ndarray:
+        """Roughness displacement [m] along the inner-face normal at (y, z) of wall ``side`` (-1 left, +1 right):
+        value noise in [-roughness, roughness], zero at the floor (it fades in over the lowest 0.1 m)."""
+        if self.roughness == 0.0:
+            return np.zeros(np.broadcast(y, z).shape)
+        s = self.roughness_scale
+        rng = np.random.default_rng([self.seed, 0 if side < 0 else 1])
+        ny, nz = math.ceil(self.length / s) + 2, math.ceil(self.height / s) + 2
+        lattice = rng.uniform(-1.0, 1.0, size=(ny, nz))
+        n = value_noise((np.asarray(y) + self.length / 2) / s, np.asarray(z) / s, lattice)
+        return self.roughness * n * _smoothstep(np.clip(np.asarray(z) / 0.1, 0.0, 1.0))
+
+
+def _smoothstep(t):
+    return t * t * (3.0 - 2.0 * t)
+
+
+def chimney_wall(cell: ChimneyCell, side: int, centre=(0.0, 0.0)) -> trimesh.Trimesh:
+    """One wall of a cell as a closed, outward-facing triangle mesh; ``side`` -1 is the -x wall, +1 the +x wall."""
+    pts, normals, n_inner = cell.profile()
+    p = len(pts)
+    ny = max(1, math.ceil(cell.length / cell._face_spacing())) if cell.roughness > 0 else 1
+    ys = np.linspace(-cell.length / 2, cell.length / 2, ny + 1)
+    # Stations along y: the profile, its inner face displaced along the face normal.
+    disp = cell.displacement(ys[:, None], pts[None, :n_inner, 1], side)  # (stations, inner points)
+    xz = np.repeat(pts[None], len(ys), axis=0)
+    xz[:, :n_inner] += disp[..., None] * normals[None]
+    verts = np.stack([xz[..., 0], np.repeat(ys[:, None], p, axis=1), xz[..., 1]], axis=-1)
+    faces = []
+    idx = lambda k, i: k * p + (i % p)  # noqa: E731
+    for k in range(len(ys) - 1):
+        for i in range(p):  # the closed profile: edge i -> i+1, wrapping the bottom edge
+            a, b, c, d = idx(k, i), idx(k, i + 1), idx(k + 1, i + 1), idx(k + 1, i)
+            faces += [(a, c, b), (a, d, c)]
+    # End caps: a fan from the outer-bottom corner, which sees every other profile point.
+    apex = p - 1
+    for k, flip in ((0, False), (len(ys) - 1, True)):
+        for i in range(p - 2):
+            tri = (idx(k, apex), idx(k, i), idx(k, i + 1))
+            faces.append(tri[::-1] if flip else tri)
+    v = verts.reshape(-1, 3)
+    f = np.asarray(faces, dtype=np.int64)
+    if side > 0:  # mirror the left wall: x -> -x, and reverse the winding to keep faces outward
+        v = v * np.array([-1.0, 1.0, 1.0])
+        f = f[:, ::-1]
+    v = v + np.array([centre[0], centre[1], 0.0])
+    mesh = trimesh.Trimesh(vertices=v, faces=f, process=False)
+    if mesh.volume < 0:  # orientation is fixed by construction; this guards the construction itself
+        raise AssertionError("chimney wall mesh is inside out")
+    return mesh
+
+
+def chimney_walls(cell: ChimneyCell, centre=(0.0, 0.0)) -> tuple[trimesh.Trimesh, trimesh.Trimesh]:
+    return chimney_wall(cell, -1, centre), chimney_wall(cell, +1, centre)
+
+
+def chimney_origin_height(cell: ChimneyCell) -> float:
+    """Waist height at which the standing robot's feet (below the hips at x = +-HIP_X) just touch the U floor."""
+    xs = np.linspace(HIP_X - FOOT_RADIUS, HIP_X + FOOT_RADIUS, 201)
+    floor = np.minimum(cell.floor_height(xs), 10.0)
+    # Lowest foot-centre height that keeps the sphere above every floor point within its radius.
+    reach = np.sqrt(np.maximum(FOOT_RADIUS**2 - (xs - HIP_X) ** 2, 0.0))
+    foot_z = max(FOOT_RADIUS, float(np.max(floor + reach)))
+    return STANDING_HEIGHT - FOOT_RADIUS + foot_z
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Grids
+# ---------------------------------------------------------------------------------------------------------------------
+
+
+@dataclass
+class TerrainGrid:
+    """Meshes plus the cell table the environment reads. Cell ``c`` is at ``level[c]``, ``column[c]``; a robot
+    starts there with its waist at ``origins[c]``. ``params`` holds per-cell arrays (e.g. width, radius)."""
+
+    name: str
+    num_levels: int
+    num_columns: int
+    origins: np.ndarray  # (cells, 3)
+    level: np.ndarray  # (cells,) int
+    column: np.ndarray  # (cells,) int
+    params: dict[str, np.ndarray] = field(default_factory=dict)
+    meshes: list[tuple[str, trimesh.Trimesh]] = field(default_factory=list)
+    column_names: tuple[str, ...] = ()
+
+    @property
+    def num_cells(self) -> int:
+        return len(self.origins)
+
+    def cell(self, level: int, column: int) -> int:
+        return int(np.flatnonzero((self.level == level) & (self.column == column))[0])
+
+
+@dataclass(frozen=True)
+class ClimbGridConfig:
+    """The CGCL curriculum: level k interpolates r and roughness from (r_start, 0) at level 0 to (r_end,
+    roughness_max) at the last level; columns hold the training widths."""
+
+    levels: int = 10
+    widths: tuple[float, ...] = (0.90, 0.95, 1.00, 1.05, 1.10)  # paper: 900 to 1100 mm
+    radius_start: float = 0.30
+    radius_end: float = 0.0
+    # CHOICE: the paper gives no roughness values; up to 3 cm bumps on a 0.3 m lattice.
+    roughness_max: float = 0.03
+    roughness_scale: float = 0.30
+    length: float = 3.5
+    spacing: tuple[float, float] = (2.8, 5.0)  # cell pitch in x (across walls) and y (along walls)
+    seed: int = 0
+
+    def cell(self, level: int, column: int) -> ChimneyCell:
+        t = level / max(1, self.levels - 1)
+        return ChimneyCell(
+            width=self.widths[column],
+            radius=self.radius_start + t * (self.radius_end - self.radius_start),
+            roughness=t * self.roughness_max,
+            roughness_scale=self.roughness_scale,
+            length=self.length,
+            seed=self.seed * 100003 + level * len(self.widths) + column,
+        )
+
+
+def chimney_grid(cfg: ClimbGridConfig = ClimbGridConfig(), name: str = "climb_grid") -> TerrainGrid:
+    """Columns (widths) along x, levels along y."""
+    cells = [(k, c) for k in range(cfg.levels) for c in range(len(cfg.widths))]
+    return _chimney_table(name, [cfg.cell(k, c) for k, c in cells], cells, cfg.levels, len(cfg.widths), cfg.spacing)
+
+
+def chimney_row(cells: list[ChimneyCell], name: str, spacing: float = 2.8) -> TerrainGrid:
+    """Evaluation cells side by side along x (one level, a column each)."""
+    return _chimney_table(name, cells, [(0, c) for c in range(len(cells))], 1, len(cells), (spacing, 0.0))
+
+
+def _chimney_table(name, cells, coords, levels, columns, spacing) -> TerrainGrid:
+    origins, meshes = [], []
+    for cell, (k, c) in zip(cells, coords):
+        centre = ((c - (columns - 1) / 2) * spacing[0], (k - (levels - 1) / 2) * spacing[1])
+        origins.append((centre[0], centre[1], chimney_origin_height(cell)))
+        left, right = chimney_walls(cell, centre)
+        meshes += [(f"L{k:02d}_C{c:02d}_wall_left", left), (f"L{k:02d}_C{c:02d}_wall_right", right)]
+    return TerrainGrid(
+        name=name,
+        num_levels=levels,
+        num_columns=columns,
+        origins=np.asarray(origins),
+        level=np.asarray([k for k, _ in coords]),
+        column=np.asarray([c for _, c in coords]),
+        params={
+            "width": np.asarray([c.width for c in cells]),
+            "radius": np.asarray([c.radius for c in cells]),
+            "roughness": np.asarray([c.roughness for c in cells]),
+            "length": np.asarray([c.length for c in cells]),
+        },
+        meshes=meshes,
+    )
+
+
+EVAL_WIDTHS = (0.75, 0.80, 0.90, 1.00, 1.05, 1.10)
+
+
+def eval_cells(cfg: ClimbGridConfig = ClimbGridConfig(), length: float | None = None) -> list[ChimneyCell]:
+    """The evaluation chimneys: sharp corners (r = 0) and the roughness of the last training level."""
+    last = cfg.cell(cfg.levels - 1, 0)
+    return [replace(last, width=w, radius=0.0, length=length or cfg.length, seed=i) for i, w in enumerate(EVAL_WIDTHS)]
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Walking terrains
+# ---------------------------------------------------------------------------------------------------------------------
+
+WALK_COLUMNS = ("flat", "rough", "stairs_up", "stairs_down")
+
+
+@dataclass(frozen=True)
+class WalkGridConfig:
+    """Levels of difficulty x terrain types (legged_gym style). Rough ground: value noise of amplitude up to
+    ``rough_max``; stairs: concentric square steps of height up to ``step_max`` (the paper's outdoor test walked over
+    ~150 mm steps), rising away from the centre (``stairs_up``: the robot starts in a pit and climbs out) or falling
+    away from it (``stairs_down``: it starts on top)."""
+
+    levels: int = 10
+    cell_size: float = 8.0
+    rough_max: float = 0.08
+    rough_scale: float = 0.5
+    rough_resolution: float = 0.1
+    step_min: float = 0.05
+    step_max: float = 0.16
+    step_width: float = 0.35  # tread; KLEIYN is 0.76 m long
+    plateau: float = 1.6  # side of the central square
+    seed: int = 0
+
+    def step_height(self, level: int) -> float:
+        return self.step_min + (self.step_max - self.step_min) * level / max(1, self.levels - 1)
+
+    def rough_amplitude(self, level: int) -> float:
+        return self.rough_max * level / max(1, self.levels - 1)
+
+
+def value_noise(u: np.ndarray, v: np.ndarray, lattice: np.ndarray) -> np.ndarray:
+    """Smoothstep-interpolated lattice values at lattice coordinates (u, v): bounded by max |lattice|."""
+    i = np.clip(np.floor(u).astype(int), 0, lattice.shape[0] - 2)
+    j = np.clip(np.floor(v).astype(int), 0, lattice.shape[1] - 2)
+    fu, fv = _smoothstep(np.clip(u - i, 0.0, 1.0)), _smoothstep(np.clip(v - j, 0.0, 1.0))
+    return (lattice[i, j] * (1 - fu) * (1 - fv) + lattice[i + 1, j] * fu * (1 - fv)
+            + lattice[i, j + 1] * (1 - fu) * fv + lattice[i + 1, j + 1] * fu * fv)  # fmt: skip
+
+
+def rough_height(size: float, amplitude: float, scale: float, seed):
+    """Height function (x, y relative to the cell centre) of rough ground: value noise in [-amplitude, amplitude],
+    faded to zero within 0.5 m of the cell border so that neighbours and the ground plane meet it flush."""
+    m = math.ceil(size / scale) + 2
+    lattice = np.random.default_rng(seed).uniform(-1.0, 1.0, size=(m, m))
+
+    def height(x, y):
+        x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+        z = value_noise((x + size / 2) / scale, (y + size / 2) / scale, lattice)
+        border = np.minimum.reduce([x + size / 2, size / 2 - x, y + size / 2, size / 2 - y])
+        return amplitude * z * _smoothstep(np.clip(border / 0.5, 0.0, 1.0))
+
+    return height
+
+
+def rough_ground(size: float, amplitude: float, scale: float, resolution: float, seed, centre) -> trimesh.Trimesh:
+    """A square slab whose top follows :func:`rough_height`, closed by a box below."""
+    n = max(2, math.ceil(size / resolution))
+    g = np.linspace(-size / 2, size / 2, n + 1)
+    x, y = np.meshgrid(g, g, indexing="ij")
+    z = rough_height(size, amplitude, scale, seed)(x, y)
+    top = np.stack([x.ravel() + centre[0], y.ravel() + centre[1], z.ravel()], axis=1)
+    k = lambda a, b: a * (n + 1) + b  # noqa: E731
+    faces = []
+    for a in range(n):
+        for b in range(n):
+            faces += [(k(a, b), k(a + 1, b), k(a + 1, b + 1)), (k(a, b), k(a + 1, b + 1), k(a, b + 1))]
+    slab = trimesh.Trimesh(vertices=top, faces=np.asarray(faces), process=False)
+    # Close it: a box below the surface (its top face hidden a hair under the lowest surface point).
+    depth = 0.5
+    base = trimesh.creation.box(extents=(size, size, depth))
+    base.apply_translation((centre[0], centre[1], -depth / 2 - amplitude - 1e-3))
+    return trimesh.util.concatenate([slab, base])
+
+
+def stairs_height(size: float, step: float, width: float, plateau: float, up: bool):
+    """Height function (x, y relative to the cell centre) of :func:`pyramid_stairs`."""
+    rings = max(1, int((size / 2 - plateau / 2) // width))
+
+    def height(x, y):
+        r = np.maximum(np.abs(np.asarray(x, dtype=np.float64)), np.abs(np.asarray(y, dtype=np.float64)))
+        k = np.clip(np.floor((r - plateau / 2) / width) + 1, 0, rings)  # ring index, 0 on the plateau
+        k = np.where(r >= size / 2, -1 if up else rings + 1, k)  # outside the cell: the ground
+        return np.where(r >= size / 2, 0.0, (k if up else rings + 1 - k) * step)
+
+    return height
+
+
+def pyramid_stairs(size: float, step: float, width: float, plateau: float, up: bool, centre) -> trimesh.Trimesh:
+    """Concentric square steps. ``up=False`` (stairs_down): a pyramid, the plateau highest. ``up=True`` (stairs_up):
+    a pit, the plateau at floor level and each ring ``step`` higher than the one inside it."""
+    rings = max(1, int((size / 2 - plateau / 2) // width))
+    boxes = []
+    if up:
+        # Ring k spans |x|,|y| in [plateau/2 + k*width, size/2], height (k + 1) * step: stacked square frames.
+        for k in range(rings):
+            inner = plateau / 2 + k * width
+            h = step
+            for sx, sy, ex, ey in (
+                (0.0, (inner + size / 2) / 2, size, size / 2 - inner),  # +y band
+                (0.0, -(inner + size / 2) / 2, size, size / 2 - inner),  # -y band
+                ((inner + size / 2) / 2, 0.0, size / 2 - inner, 2 * inner),  # +x band
+                (-(inner + size / 2) / 2, 0.0, size / 2 - inner, 2 * inner),  # -x band
+            ):
+                b = trimesh.creation.box(extents=(ex, ey, h))
+                b.apply_translation((centre[0] + sx, centre[1] + sy, k * step + h / 2))
+                boxes.append(b)
+    else:
+        for k in range(rings + 1):
+            half = size / 2 - k * width
+            b = trimesh.creation.box(extents=(2 * half, 2 * half, step))
+            b.apply_translation((centre[0], centre[1], k * step + step / 2))
+            boxes.append(b)
+    return trimesh.util.concatenate(boxes)
+
+
+def walk_grid(cfg: WalkGridConfig = WalkGridConfig(), name: str = "walk_grid") -> TerrainGrid:
+    """Types (columns) along y, levels along x; the cells tile the plane edge to edge."""
+    origins, meshes, level, column, step, rough = [], [], [], [], [], []
+    for k in range(cfg.levels):
+        for c, kind in enumerate(WALK_COLUMNS):
+            centre = ((k - (cfg.levels - 1) / 2) * cfg.cell_size, (c - (len(WALK_COLUMNS) - 1) / 2) * cfg.cell_size)
+            z0 = 0.0
+            h, a = cfg.step_height(k), cfg.rough_amplitude(k)
+            if kind == "rough" and a > 0:
+                mesh = rough_ground(cfg.cell_size, a, cfg.rough_scale, cfg.rough_resolution, [cfg.seed, k], centre)
+                z0 = _footprint_height(rough_height(cfg.cell_size, a, cfg.rough_scale, [cfg.seed, k]))
+            elif kind.startswith("stairs"):
+                up = kind == "stairs_up"
+                mesh = pyramid_stairs(cfg.cell_size, h, cfg.step_width, cfg.plateau, up, centre)
+                z0 = _footprint_height(stairs_height(cfg.cell_size, h, cfg.step_width, cfg.plateau, up))
+            else:
+                mesh = None
+            if mesh is not None:
+                meshes.append((f"L{k:02d}_C{c:02d}_{kind}", mesh))
+            origins.append((centre[0], centre[1], STANDING_HEIGHT + max(z0, 0.0)))
+            level.append(k)
+            column.append(c)
+            step.append(h if kind.startswith("stairs") else 0.0)
+            rough.append(a if kind == "rough" else 0.0)
+    return TerrainGrid(
+        name=name,
+        num_levels=cfg.levels,
+        num_columns=len(WALK_COLUMNS),
+        origins=np.asarray(origins),
+        level=np.asarray(level),
+        column=np.asarray(column),
+        params={"step_height": np.asarray(step), "roughness": np.asarray(rough)},
+        meshes=meshes,
+        column_names=WALK_COLUMNS,
+    )
+
+
+def _footprint_height(height) -> float:
+    """Highest ground under the standing robot's four feet and its centre, for a cell's height function."""
+    from kleiyn_newton.robot import COLLAR_Y, COLLAR_TO_HIP, HIP_TO_KNEE_Y  # noqa: PLC0415
+
+    foot_y = COLLAR_Y + COLLAR_TO_HIP[1] + HIP_TO_KNEE_Y
+    xs = np.array([HIP_X, HIP_X, -HIP_X, -HIP_X, 0.0])
+    ys = np.array([foot_y, -foot_y, foot_y, -foot_y, 0.0])
+    return float(np.max(height(xs, ys)))
