@@ -125,14 +125,20 @@ class Joint:
 @dataclass(frozen=True)
 class Material:
     friction: float
-    # MuJoCo combines the friction of two touching geoms by max(); the geom of higher priority wins outright.
-    # Feet get priority 1 so that their (randomised) friction is the one that acts, whatever the terrain has.
+    # MuJoCo combines the friction of two touching geoms by max(); the geom of higher priority wins outright, and
+    # with it its contact softness (solref, solimp). Feet get priority 1 so that their (randomised) friction and
+    # their stiffness act, whatever the terrain has.
     priority: int
+    solref: tuple[float, float] | None = None  # MuJoCo (time constant [s], damping ratio); None: MuJoCo's default
+    solimp: tuple[float, ...] | None = None  # MuJoCo impedance (d0, dwidth, width, midpoint, power)
 
 
 MATERIALS = {
     # Nominal foot friction; training randomises it in [0.7, 0.95] (paper). CHOICE: 0.8, the static bracing model's.
-    "foot": Material(friction=0.8, priority=1),
+    # CHOICE: stiffer foot contacts than MuJoCo's default (0.02 s; 0.9..0.95): a 20 mm foot on a light leg sank
+    # 2-4 mm standing and over 20 mm wedged in the U, deep enough to slip inside a one-sided wall mesh. A 0.01 s
+    # time constant (MuJoCo's floor of two 5 ms steps) with impedance up to 0.99 keeps it under 1 mm.
+    "foot": Material(friction=0.8, priority=1, solref=(0.01, 1.0), solimp=(0.95, 0.99, 0.001, 0.5, 2.0)),
     # CHOICE: aluminium body and leg links against terrain.
     "structure": Material(friction=0.5, priority=0),
 }
@@ -172,9 +178,9 @@ COLLAR_RANGE = (-0.7854, 0.7854)  # MEVIUS
 # hip), so the front hip gets [-2.0, pi/2]; the hind legs mirror it.
 FRONT_HIP_RANGE = (-2.0, 1.5708)
 FRONT_KNEE_RANGE = (-2.8745, -1.08)  # MEVIUS; mirrored (sign-flipped) for the hind knees
-# CHOICE: +-45 deg shortens the straight 0.76 m torso to 0.54 m between its ends (0.76 cos 45 deg), ample for the
-# 750 mm chimney; the box halves would touch each other before much more on the real robot.
-WAIST_RANGE = (-0.7854, 0.7854)
+# CHOICE: +-1.0 rad (57 deg). Between 750 mm walls the torso must fold by 0.9 rad before the outer corners of its
+# 0.10 m high boxes clear the walls (see torso_half_length), so the range must exceed that.
+WAIST_RANGE = (-1.0, 1.0)
 
 # -- PD gains of the motor drivers' position loop --
 # CHOICE: MEVIUS (15.5 kg) uses Kp collar/hip/knee 50/50/30 N m/rad, Kd 2/2/0.5. Under KLEIYN's 18 kg its knees
@@ -191,15 +197,45 @@ CONTROL_DT = 0.02  # [s], 50 Hz policy
 SIM_SUBSTEPS = 4  # physics steps per control step (5 ms)
 
 
-def standing_leg_angles(height: float = STANDING_HEIGHT) -> tuple[float, float]:
-    """Hip and knee angles of a front leg that put its foot straight below the hip with the waist at ``height``
-    (collar at zero): the planar two-link inverse kinematics. Hind legs use the negated angles."""
-    reach = height - FOOT_RADIUS  # the hip axes sit at the waist's height
+def leg_ik(back: float, drop: float) -> tuple[float, float]:
+    """Hip and knee angles of a front leg (collar at zero) whose foot centre sits ``back`` behind and ``drop`` below
+    its hip axis: planar two-link inverse kinematics, knee bent negative. Hind legs use the negated angles with
+    ``back`` measured forward (their mirror image)."""
+    reach = math.hypot(back, drop)
     cos_k = (reach**2 - THIGH_LENGTH**2 - CALF_LENGTH**2) / (2.0 * THIGH_LENGTH * CALF_LENGTH)
-    knee = -math.acos(cos_k)  # front knee bends negative
-    # The thigh leans back by the angle between the hip-foot line and the thigh.
-    hip = math.asin(CALF_LENGTH * math.sin(-knee) / reach)
-    return hip, knee
+    if not -1.0 <= cos_k <= 1.0:
+        raise ValueError(f"a foot {back:.3f} m behind and {drop:.3f} m below the hip is out of the leg's reach")
+    knee = math.acos(cos_k)
+    # The thigh leans back by the foot's own direction plus the angle between the hip-foot line and the thigh.
+    hip = math.atan2(back, drop) + math.asin(CALF_LENGTH * math.sin(knee) / reach)
+    return hip, -knee
+
+
+def standing_leg_angles(height: float = STANDING_HEIGHT) -> tuple[float, float]:
+    """The default stance: each foot straight below its hip, the waist (level with the hips) at ``height``."""
+    return leg_ik(0.0, height - FOOT_RADIUS)
+
+
+def torso_half_length(fold: float) -> float:
+    """Half the horizontal extent of the torso folded into a "V" by waist angle ``fold`` (each half pitched by
+    fold / 2): the outer end of a body box reaches L cos(a) + (H / 2) sin(a) from the waist."""
+    a = abs(fold) / 2.0
+    return BODY_LINK_SIZE[0] * math.cos(a) + BODY_LINK_SIZE[2] / 2.0 * math.sin(a)
+
+
+def fold_to_fit(gap: float, clearance: float = 0.01) -> float:
+    """Smallest waist fold (positive, a "V") that gets the torso between walls ``gap`` apart with ``clearance`` on
+    each side; 0 when the straight torso fits. Raises ValueError when not even the waist's limit is enough."""
+    half = gap / 2.0 - clearance
+    if torso_half_length(0.0) <= half:
+        return 0.0
+    lo, hi = 0.0, WAIST_RANGE[1]
+    if torso_half_length(hi) > half:
+        raise ValueError(f"a {gap:.3f} m gap is too narrow for the torso even folded to the waist limit")
+    for _ in range(60):  # bisection: torso_half_length decreases with the fold over this range
+        mid = (lo + hi) / 2.0
+        lo, hi = (mid, hi) if torso_half_length(mid) > half else (lo, mid)
+    return hi
 
 
 def _box_inertia(mass: float, size: Vec3) -> Vec3:
@@ -366,7 +402,7 @@ def _leg(leg: str, body: str, hip_default: float, knee_default: float) -> tuple[
 
 
 def build_spec() -> RobotSpec:
-    hip_q, knee_q = (round(a, 4) for a in standing_leg_angles())
+    hip_q, knee_q = standing_leg_angles()
     leg_parts = {leg: _leg(leg, "front_body" if LEG_SIGNS[leg][0] > 0 else "back_body", hip_q, knee_q) for leg in LEGS}
     leg_mass = sum(link.mass for links, _ in leg_parts.values() for link in links)
     # CHOICE: the paper's two identical body links share what the 18 kg leaves after the legs (the waist motor is
@@ -419,3 +455,50 @@ NUM_LINKS = len(SPEC.links)  # 18
 JOINT_NAMES = SPEC.joint_names
 LINK_NAMES = SPEC.link_names
 DEFAULT_JOINT_POS = SPEC.default_joint_pos
+
+
+def _rotation(axis: str, angle: float):
+    import numpy as np  # noqa: PLC0415
+
+    c, s_ = math.cos(angle), math.sin(angle)
+    if axis == "X":
+        return np.array([[1.0, 0.0, 0.0], [0.0, c, -s_], [0.0, s_, c]])
+    return np.array([[c, 0.0, s_], [0.0, 1.0, 0.0], [-s_, 0.0, c]])  # "Y"
+
+
+def link_frames(joint_pos: dict[str, float] | None = None, root_pitch: float = 0.0, spec: RobotSpec = SPEC):
+    """Forward kinematics in numpy: position and rotation matrix of every link frame relative to the root frame's
+    origin (the waist), for the given joint angles (default pose where omitted) and a root pitched about y."""
+    import numpy as np  # noqa: PLC0415
+
+    q = dict(zip(spec.joint_names, spec.default_joint_pos))
+    q.update(joint_pos or {})
+    frames = {spec.root: (np.zeros(3), _rotation("Y", root_pitch))}
+    for j in spec.joints:
+        p, r = frames[j.parent]
+        frames[j.child] = (p + r @ np.asarray(j.origin), r @ _rotation(j.axis, q[j.name]) if j.axis else r)
+    return frames
+
+
+def stance_pose(foot_x: float, height: float = STANDING_HEIGHT) -> dict[str, float]:
+    """Joint angles that put the feet at +-``foot_x`` fore and aft of the waist (collars at zero), ``height`` - the
+    foot radius below it: planar two-link inverse kinematics, knees bent their documented way."""
+    q = dict(zip(SPEC.joint_names, SPEC.default_joint_pos))
+    hip, knee = leg_ik(HIP_X - foot_x, height - FOOT_RADIUS)  # the foot sits inward of its hip
+    for leg in LEGS:
+        sx = LEG_SIGNS[leg][0]
+        q[f"{leg}_hip"], q[f"{leg}_knee"] = sx * hip, sx * knee
+    return q
+
+
+def spawn_pose(fold: float = 0.0, foot_x: float = HIP_X) -> tuple[dict[str, float], float]:
+    """A standing pose to start from: (joint angles, root pitch). ``foot_x`` narrows the stance (stance_pose);
+    ``fold`` folds the torso into a "V" by that waist angle: the root (front body) pitches nose-up by fold / 2 so
+    that both halves tilt symmetrically, and every hip turns the other way by as much, keeping the legs as they
+    were relative to the ground."""
+    q = stance_pose(foot_x)
+    q[WAIST_JOINT] = fold
+    for leg in LEGS:
+        # Front body pitched by -fold/2 (nose up), back body by +fold/2: each hip compensates its body's pitch.
+        q[f"{leg}_hip"] += LEG_SIGNS[leg][0] * fold / 2.0
+    return q, -fold / 2.0

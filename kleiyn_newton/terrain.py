@@ -21,7 +21,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import trimesh
 
-from kleiyn_newton.robot import FOOT_RADIUS, HIP_X, STANDING_HEIGHT
+from kleiyn_newton.robot import FOOT_LINKS, FOOT_RADIUS, HIP_X, STANDING_HEIGHT, fold_to_fit, link_frames, spawn_pose
 
 # ---------------------------------------------------------------------------------------------------------------------
 # Chimney cell
@@ -139,14 +139,34 @@ def chimney_walls(cell: ChimneyCell, centre=(0.0, 0.0)) -> tuple[trimesh.Trimesh
     return chimney_wall(cell, -1, centre), chimney_wall(cell, +1, centre)
 
 
-def chimney_origin_height(cell: ChimneyCell) -> float:
-    """Waist height at which the standing robot's feet (below the hips at x = +-HIP_X) just touch the U floor."""
-    xs = np.linspace(HIP_X - FOOT_RADIUS, HIP_X + FOOT_RADIUS, 201)
-    floor = np.minimum(cell.floor_height(xs), 10.0)
-    # Lowest foot-centre height that keeps the sphere above every floor point within its radius.
-    reach = np.sqrt(np.maximum(FOOT_RADIUS**2 - (xs - HIP_X) ** 2, 0.0))
-    foot_z = max(FOOT_RADIUS, float(np.max(floor + reach)))
-    return STANDING_HEIGHT - FOOT_RADIUS + foot_z
+SPAWN_MAX_SLOPE = math.radians(15.0)
+
+
+def chimney_spawn(cell: ChimneyCell) -> tuple[float, float, float]:
+    """Where and how the robot starts in a cell, standing on its floor: (waist height, waist fold, foot_x).
+
+    Narrower than the straight torso, the robot starts folded into a "V" just enough to fit (robot.fold_to_fit).
+    On a U floor whose flat bottom is narrower than the stance, it starts with its feet drawn in (robot.stance_pose)
+    to where the floor slopes at most 15 degrees: placed on the steep arc, a PD-held foot slides and wedges the
+    robot. The waist is as low as the feet allow without entering the floor."""
+    fold = fold_to_fit(cell.width)
+    foot_x = HIP_X
+    if cell.radius > 0.0:
+        # Slope of the arc at distance d from the wall: (rv / r) u / sqrt(1 - u^2) with u = (r - d) / r.
+        s = math.tan(SPAWN_MAX_SLOPE) * cell.radius / cell.arc_height
+        d = cell.radius * (1.0 - s / math.sqrt(1.0 + s * s))
+        foot_x = min(HIP_X, cell.width / 2 - d)
+    q, pitch = spawn_pose(fold, foot_x)
+    frames = link_frames(q, pitch)
+    height = 0.0
+    for foot in FOOT_LINKS:
+        x_f, _, z_f = frames[foot][0]
+        # Lowest foot-centre height that keeps the sphere above every floor point within its radius.
+        xs = np.linspace(x_f - FOOT_RADIUS, x_f + FOOT_RADIUS, 201)
+        reach = np.sqrt(np.maximum(FOOT_RADIUS**2 - (xs - x_f) ** 2, 0.0))
+        foot_z = max(FOOT_RADIUS, float(np.max(np.minimum(cell.floor_height(xs), 10.0) + reach)))
+        height = max(height, foot_z - z_f)
+    return height, fold, foot_x
 
 
 # ---------------------------------------------------------------------------------------------------------------------
@@ -217,10 +237,13 @@ def chimney_row(cells: list[ChimneyCell], name: str, spacing: float = 2.8) -> Te
 
 
 def _chimney_table(name, cells, coords, levels, columns, spacing) -> TerrainGrid:
-    origins, meshes = [], []
+    origins, folds, stances, meshes = [], [], [], []
     for cell, (k, c) in zip(cells, coords):
         centre = ((c - (columns - 1) / 2) * spacing[0], (k - (levels - 1) / 2) * spacing[1])
-        origins.append((centre[0], centre[1], chimney_origin_height(cell)))
+        z, fold, foot_x = chimney_spawn(cell)
+        origins.append((centre[0], centre[1], z))
+        folds.append(fold)
+        stances.append(foot_x)
         left, right = chimney_walls(cell, centre)
         meshes += [(f"L{k:02d}_C{c:02d}_wall_left", left), (f"L{k:02d}_C{c:02d}_wall_right", right)]
     return TerrainGrid(
@@ -235,6 +258,9 @@ def _chimney_table(name, cells, coords, levels, columns, spacing) -> TerrainGrid
             "radius": np.asarray([c.radius for c in cells]),
             "roughness": np.asarray([c.roughness for c in cells]),
             "length": np.asarray([c.length for c in cells]),
+            # The starting pose (robot.spawn_pose): waist fold and feet fore/aft of the waist.
+            "spawn_fold": np.asarray(folds),
+            "spawn_foot_x": np.asarray(stances),
         },
         meshes=meshes,
     )
@@ -258,8 +284,8 @@ WALK_COLUMNS = ("flat", "rough", "stairs_up", "stairs_down")
 
 @dataclass(frozen=True)
 class WalkGridConfig:
-    """Levels of difficulty x terrain types (legged_gym style). Rough ground: value noise of amplitude up to
-    ``rough_max``; stairs: concentric square steps of height up to ``step_max`` (the paper's outdoor test walked over
+    """Levels of difficulty x terrain types (legged_gym style). Rough ground: bumps of value noise up to
+    ``rough_max`` high; stairs: concentric square steps of height up to ``step_max`` (the paper's outdoor test walked over
     ~150 mm steps), rising away from the centre (``stairs_up``: the robot starts in a pit and climbs out) or falling
     away from it (``stairs_down``: it starts on top)."""
 
@@ -291,8 +317,9 @@ def value_noise(u: np.ndarray, v: np.ndarray, lattice: np.ndarray) -> np.ndarray
 
 
 def rough_height(size: float, amplitude: float, scale: float, seed):
-    """Height function (x, y relative to the cell centre) of rough ground: value noise in [-amplitude, amplitude],
-    faded to zero within 0.5 m of the cell border so that neighbours and the ground plane meet it flush."""
+    """Height function (x, y relative to the cell centre) of rough ground: value noise in [0, amplitude] (bumps on
+    the ground plane, which would hide any hollow below it), faded to zero within 0.5 m of the cell border so that
+    neighbours and the ground plane meet it flush."""
     m = math.ceil(size / scale) + 2
     lattice = np.random.default_rng(seed).uniform(-1.0, 1.0, size=(m, m))
 
@@ -300,7 +327,7 @@ def rough_height(size: float, amplitude: float, scale: float, seed):
         x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
         z = value_noise((x + size / 2) / scale, (y + size / 2) / scale, lattice)
         border = np.minimum.reduce([x + size / 2, size / 2 - x, y + size / 2, size / 2 - y])
-        return amplitude * z * _smoothstep(np.clip(border / 0.5, 0.0, 1.0))
+        return amplitude * 0.5 * (z + 1.0) * _smoothstep(np.clip(border / 0.5, 0.0, 1.0))
 
     return height
 
@@ -321,7 +348,7 @@ def rough_ground(size: float, amplitude: float, scale: float, resolution: float,
     # Close it: a box below the surface (its top face hidden a hair under the lowest surface point).
     depth = 0.5
     base = trimesh.creation.box(extents=(size, size, depth))
-    base.apply_translation((centre[0], centre[1], -depth / 2 - amplitude - 1e-3))
+    base.apply_translation((centre[0], centre[1], -depth / 2 - 1e-3))
     return trimesh.util.concatenate([slab, base])
 
 
@@ -366,30 +393,39 @@ def pyramid_stairs(size: float, step: float, width: float, plateau: float, up: b
     return trimesh.util.concatenate(boxes)
 
 
+def walk_cell(cfg: WalkGridConfig, level: int, column: int, centre=(0.0, 0.0)):
+    """(mesh, or None on flat ground; height function relative to the cell centre) of one walking cell."""
+    kind = WALK_COLUMNS[column]
+    h, a = cfg.step_height(level), cfg.rough_amplitude(level)
+    if kind == "rough" and a > 0:
+        seed = [cfg.seed, level]
+        mesh = rough_ground(cfg.cell_size, a, cfg.rough_scale, cfg.rough_resolution, seed, centre)
+        return mesh, rough_height(cfg.cell_size, a, cfg.rough_scale, seed)
+    if kind.startswith("stairs"):
+        up = kind == "stairs_up"
+        mesh = pyramid_stairs(cfg.cell_size, h, cfg.step_width, cfg.plateau, up, centre)
+        return mesh, stairs_height(cfg.cell_size, h, cfg.step_width, cfg.plateau, up)
+    return None, lambda x, y: np.zeros(np.broadcast(np.asarray(x), np.asarray(y)).shape)
+
+
 def walk_grid(cfg: WalkGridConfig = WalkGridConfig(), name: str = "walk_grid") -> TerrainGrid:
-    """Types (columns) along y, levels along x; the cells tile the plane edge to edge."""
+    """Types (columns) along y, levels along x; the cells tile the plane edge to edge. Robots start at the centre
+    of their cell in the default pose, their waist STANDING_HEIGHT above the highest ground under their feet."""
     origins, meshes, level, column, step, rough = [], [], [], [], [], []
+    feet = np.array([link_frames()[f][0] for f in FOOT_LINKS])
     for k in range(cfg.levels):
         for c, kind in enumerate(WALK_COLUMNS):
             centre = ((k - (cfg.levels - 1) / 2) * cfg.cell_size, (c - (len(WALK_COLUMNS) - 1) / 2) * cfg.cell_size)
-            z0 = 0.0
-            h, a = cfg.step_height(k), cfg.rough_amplitude(k)
-            if kind == "rough" and a > 0:
-                mesh = rough_ground(cfg.cell_size, a, cfg.rough_scale, cfg.rough_resolution, [cfg.seed, k], centre)
-                z0 = _footprint_height(rough_height(cfg.cell_size, a, cfg.rough_scale, [cfg.seed, k]))
-            elif kind.startswith("stairs"):
-                up = kind == "stairs_up"
-                mesh = pyramid_stairs(cfg.cell_size, h, cfg.step_width, cfg.plateau, up, centre)
-                z0 = _footprint_height(stairs_height(cfg.cell_size, h, cfg.step_width, cfg.plateau, up))
-            else:
-                mesh = None
+            mesh, height = walk_cell(cfg, k, c, centre)
             if mesh is not None:
                 meshes.append((f"L{k:02d}_C{c:02d}_{kind}", mesh))
-            origins.append((centre[0], centre[1], STANDING_HEIGHT + max(z0, 0.0)))
+            ground = max(0.0, float(np.max(height(feet[:, 0], feet[:, 1]))))
+            origins.append((centre[0], centre[1], STANDING_HEIGHT + ground))
             level.append(k)
             column.append(c)
-            step.append(h if kind.startswith("stairs") else 0.0)
-            rough.append(a if kind == "rough" else 0.0)
+            step.append(cfg.step_height(k) if kind.startswith("stairs") else 0.0)
+            rough.append(cfg.rough_amplitude(k) if kind == "rough" else 0.0)
+    n = len(level)
     return TerrainGrid(
         name=name,
         num_levels=cfg.levels,
@@ -397,17 +433,12 @@ def walk_grid(cfg: WalkGridConfig = WalkGridConfig(), name: str = "walk_grid") -
         origins=np.asarray(origins),
         level=np.asarray(level),
         column=np.asarray(column),
-        params={"step_height": np.asarray(step), "roughness": np.asarray(rough)},
+        params={
+            "step_height": np.asarray(step),
+            "roughness": np.asarray(rough),
+            "spawn_fold": np.zeros(n),
+            "spawn_foot_x": np.full(n, HIP_X),
+        },
         meshes=meshes,
         column_names=WALK_COLUMNS,
     )
-
-
-def _footprint_height(height) -> float:
-    """Highest ground under the standing robot's four feet and its centre, for a cell's height function."""
-    from kleiyn_newton.robot import COLLAR_Y, COLLAR_TO_HIP, HIP_TO_KNEE_Y  # noqa: PLC0415
-
-    foot_y = COLLAR_Y + COLLAR_TO_HIP[1] + HIP_TO_KNEE_Y
-    xs = np.array([HIP_X, HIP_X, -HIP_X, -HIP_X, 0.0])
-    ys = np.array([foot_y, -foot_y, foot_y, -foot_y, 0.0])
-    return float(np.max(height(xs, ys)))

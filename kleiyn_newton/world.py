@@ -191,7 +191,7 @@ class RobotIndex:
         return wp.array(np.asarray(values), dtype=dtype, device=device)
 
 
-def _solver_kwargs(sim: SimConfig) -> dict:
+def solver_kwargs(sim: SimConfig) -> dict:
     return dict(
         use_mujoco_contacts=sim.use_mujoco_contacts,
         solver=sim.solver,
@@ -209,8 +209,9 @@ class World:
     """``num_worlds`` copies of KLEIYN stepped together by SolverMuJoCo on one device, on the ground plane and,
     optionally, a terrain USD (static meshes shared by every world; robots of different worlds never touch).
 
-    ``origins`` (worlds x 3) places each world's waist; by default every world starts at the terrain's first cell
-    (or above the world origin on flat ground). ``step()`` advances one control period. ``control.joint_target_q``
+    ``origins`` (worlds x 3) places each world's waist; ``folds`` and ``stances`` (worlds) shape its starting pose
+    (robot.spawn_pose: waist fold, feet fore/aft of the waist), as a terrain cell's table prescribes. By default
+    every world starts at the terrain's first cell (or above the world origin on flat ground) in the default pose. ``step()`` advances one control period. ``control.joint_target_q``
     holds the PD targets (coordinate layout); ``state_0`` is always the current state (the same object after every
     step, so torch views of it stay valid).
     """
@@ -224,6 +225,8 @@ class World:
         sim: SimConfig | None = None,
         terrain: Path | str | None = None,
         origins: np.ndarray | None = None,
+        folds: np.ndarray | None = None,
+        stances: np.ndarray | None = None,
         ground_friction: float = TERRAIN_FRICTION,
         gravity: float = 9.81,
         robot_usd: Path = ROBOT_USD,
@@ -259,12 +262,19 @@ class World:
         origins = np.asarray(origins, dtype=np.float64)
         if origins.shape != (num_worlds, 3):
             raise ValueError(f"origins must have shape ({num_worlds}, 3), got {origins.shape}")
+        folds = np.zeros(num_worlds) if folds is None else np.asarray(folds, dtype=np.float64)
+        stances = np.full(num_worlds, spec_mod.HIP_X) if stances is None else np.asarray(stances, dtype=np.float64)
+        if folds.shape != (num_worlds,) or stances.shape != (num_worlds,):
+            raise ValueError(f"folds and stances must have shape ({num_worlds},), got {folds.shape}, {stances.shape}")
+        if not waist and np.any(folds != 0.0):
+            raise ValueError("the no-waist robot cannot fold its torso: it does not fit chimneys this narrow")
         with wp.ScopedDevice(self.device):
             self.model = scene.finalize(device=self.device)
-            q = self.model.joint_q.numpy().reshape(num_worlds, -1)
-            q[:, :3] = origins
-            self.model.joint_q.assign(q.ravel())
-            self.solver = SolverMuJoCo(self.model, **_solver_kwargs(self.sim))
+            self.index = RobotIndex.from_model(self.model)
+            spawn = self.spawn_joint_q(origins, folds, stances).ravel()
+            self.model.joint_q.assign(spawn)
+            self.model.joint_target_q.assign(spawn)  # PD-held in the spawn pose until told otherwise
+            self.solver = SolverMuJoCo(self.model, **solver_kwargs(self.sim))
             # Applied joint torques (after the effort clip), written on the last substep of each control step.
             self.observables = self.solver.observables({SolverMuJoCo.ObservableKind.QFRC_ACTUATOR})
             self.state_0 = self.model.state()
@@ -276,8 +286,19 @@ class World:
             else:
                 self.collision_pipeline = newton.CollisionPipeline(self.model, broad_phase=self.sim.broad_phase)
                 self.contacts = self.collision_pipeline.contacts()
-        self.index = RobotIndex.from_model(self.model)
         self.graph = None
+
+    def spawn_joint_q(self, origins: np.ndarray, folds: np.ndarray, stances: np.ndarray) -> np.ndarray:
+        """Coordinates (worlds x coords) of the starting poses (robot.spawn_pose) at ``origins``."""
+        idx = self.index
+        q = np.zeros((len(origins), idx.coords_per_world))
+        q[:, :3] = origins
+        for w, (fold, foot_x) in enumerate(zip(folds, stances)):
+            pose, pitch = spec_mod.spawn_pose(float(fold), float(foot_x))
+            q[w, 3:7] = (0.0, np.sin(pitch / 2), 0.0, np.cos(pitch / 2))  # about y, xyzw
+            for name in idx.joint_names:
+                q[w, RobotIndex.ROOT_COORDS + idx.joint(name)] = pose[name]
+        return q
 
     # -- stepping ----------------------------------------------------------------------------------------------
     def simulate(self) -> None:

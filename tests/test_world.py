@@ -45,7 +45,7 @@ def test_default_pose_matches_numpy_forward_kinematics(standing_run):
     # Standing pose: every foot straight below its hip, touching the floor; all knees point towards the waist.
     for leg in robot.LEGS:
         foot, knee, hip = ref[f"{leg}_foot"], ref[f"{leg}_calf"], ref[f"{leg}_thigh"]
-        assert foot[2] == pytest.approx(robot.FOOT_RADIUS, abs=1e-4)  # angles rounded to 1e-4 rad
+        assert foot[2] == pytest.approx(robot.FOOT_RADIUS, abs=1e-6)
         assert foot[0] == pytest.approx(hip[0], abs=1e-4)
         assert abs(knee[0]) < abs(hip[0]) - 0.1
 

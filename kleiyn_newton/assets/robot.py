@@ -87,9 +87,13 @@ def _define_collider(stage: Usd.Stage, path: str, c: Collider, link: Link, mater
     prim = g.GetPrim()
     UsdPhysics.CollisionAPI.Apply(prim)
     UsdShade.MaterialBindingAPI.Apply(prim).Bind(material, UsdShade.Tokens.weakerThanDescendants, "physics")
-    priority = MATERIALS[link.material].priority
-    if priority:
-        prim.CreateAttribute("mjc:priority", Sdf.ValueTypeNames.Int, custom=True).Set(priority)
+    m = MATERIALS[link.material]
+    if m.priority:
+        prim.CreateAttribute("mjc:priority", Sdf.ValueTypeNames.Int, custom=True).Set(m.priority)
+    if m.solref:
+        prim.CreateAttribute("mjc:solref", Sdf.ValueTypeNames.Float2, custom=True).Set(Gf.Vec2f(*m.solref))
+    if m.solimp:
+        prim.CreateAttribute("mjc:solimp", Sdf.ValueTypeNames.FloatArray, custom=True).Set(list(m.solimp))
 
 
 def _define_link(stage: Usd.Stage, link: Link, pos, materials) -> Usd.Prim:
