@@ -53,7 +53,7 @@ class SimConfig:
     integrator: str = "implicitfast"
     iterations: int = 20
     ls_iterations: int = 20
-    nconmax: int | None = 64  # contacts per world
+    nconmax: int | None = 160  # contacts per world (mesh terrain: up to ~110 when the robot lies in the U)
     njmax: int | None = 256  # constraint rows per world
     use_graph: bool = True  # capture the control step as a graph (CUDA with a mempool, or the CPU)
     broad_phase: str | None = None  # Newton's pipeline only: "explicit" (its default), "sap" or "nxn"
@@ -230,6 +230,7 @@ class World:
         ground_friction: float = TERRAIN_FRICTION,
         gravity: float = 9.81,
         robot_usd: Path = ROBOT_USD,
+        contact_forces: bool = False,
     ):
         if num_worlds < 1:
             raise ValueError(f"num_worlds must be >= 1, got {num_worlds}")
@@ -275,17 +276,29 @@ class World:
             self.model.joint_q.assign(spawn)
             self.model.joint_target_q.assign(spawn)  # PD-held in the spawn pose until told otherwise
             self.solver = SolverMuJoCo(self.model, **solver_kwargs(self.sim))
-            # Applied joint torques (after the effort clip), written on the last substep of each control step.
-            self.observables = self.solver.observables({SolverMuJoCo.ObservableKind.QFRC_ACTUATOR})
             self.state_0 = self.model.state()
             self.state_1 = self.model.state()
             self.control = self.model.control()
             newton.eval_fk(self.model, self.model.joint_q, self.model.joint_qd, self.state_0)
-            if self.sim.use_mujoco_contacts:
-                self.collision_pipeline, self.contacts = None, None
-            else:
-                self.collision_pipeline = newton.CollisionPipeline(self.model, broad_phase=self.sim.broad_phase)
+            self.collision_pipeline = None  # runs collision detection (Newton's contacts) every substep
+            self.contacts = None
+            if not self.sim.use_mujoco_contacts:
+                self.collision_pipeline = newton.CollisionPipeline(
+                    self.model, broad_phase=self.sim.broad_phase, verify_buffers=False
+                )
                 self.contacts = self.collision_pipeline.contacts()
+            elif contact_forces:
+                # MuJoCo finds the contacts; this buffer only receives them so that their forces can be read.
+                export = newton.CollisionPipeline(
+                    self.model, rigid_contact_max=self.solver.get_max_contact_count(), soft_contact_max=0
+                )
+                self.contacts = export.contacts()
+            kinds = {SolverMuJoCo.ObservableKind.QFRC_ACTUATOR}
+            if contact_forces:
+                kinds.add(SolverMuJoCo.ObservableKind.CONTACT_F)
+            # Written on the last substep of each control step: applied joint torques (after the effort clip) and,
+            # if asked for, contact forces.
+            self.observables = self.solver.observables(kinds, contacts=self.contacts)
         self.graph = None
 
     def spawn_joint_q(self, origins: np.ndarray, folds: np.ndarray, stances: np.ndarray) -> np.ndarray:
@@ -301,11 +314,14 @@ class World:
         return q
 
     # -- stepping ----------------------------------------------------------------------------------------------
-    def simulate(self) -> None:
-        """One control period of physics: ``substeps`` solver steps, eagerly."""
+    def simulate(self, substep=None) -> None:
+        """One control period of physics: ``substeps`` solver steps, eagerly. ``substep()``, if given, runs before
+        each solver step, after the forces are cleared (where per-substep control and wrenches go)."""
         n, dt = self.sim.substeps, self.sim.dt
         for i in range(n):
             self.state_0.clear_forces()
+            if substep is not None:
+                substep()
             if self.collision_pipeline is not None:
                 self.collision_pipeline.collide(self.state_0, self.contacts)
             obs = self.observables if i == n - 1 else None

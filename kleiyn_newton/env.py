@@ -1,0 +1,489 @@
+"""The rsl-rl environment for KLEIYN's tasks (``climb``, ``walk``): Newton worlds plus the task's Warp kernels, one
+CUDA graph per control step, results handed to torch zero-copy.
+
+One ``step()``: actions -> PD targets; ``substeps`` x (PD torques with motor limits, external wrench, collision,
+SolverMuJoCo); contact forces; task state; terminations; rewards; episode logs; curriculum; masked resets (forward
+kinematics and solver reset for the reset worlds only); commands and disturbances; observations. All of it runs on
+the device; on CUDA it is captured once as a graph and replayed (``SimConfig.use_graph``; the CPU can replay graphs
+too, or launch the same kernels one by one). torch sees every buffer through ``wp.to_torch`` views; what leaves
+``step()`` is cloned, since rsl-rl keeps the observation it acted on (rsl_rl#222).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+import warp as wp
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+import newton
+from kleiyn_newton import paths, robot
+from kleiyn_newton.assets.terrain import read_cell_table, write_terrain_usd
+from kleiyn_newton.kernels import control as kc
+from kleiyn_newton.kernels import episodes as ke
+from kleiyn_newton.kernels import observations as ko
+from kleiyn_newton.kernels import randomization as kr
+from kleiyn_newton.kernels import rewards as kw
+from kleiyn_newton.kernels import state as ks
+from kleiyn_newton.tasks import EnvConfig, make_config
+from kleiyn_newton.terrain import ClimbGridConfig, TerrainGrid, WalkGridConfig, chimney_grid
+from kleiyn_newton.world import RobotIndex, World
+
+# -- observation layouts (sizes from the robot spec) ---------------------------------------------------------------
+
+POLICY_BLOCKS = (("ang_vel", 3), ("gravity", 3), ("joint_pos", robot.NUM_JOINTS), ("joint_vel", robot.NUM_JOINTS))
+CRITIC_BLOCKS = (
+    ("wall_distance", 1),
+    ("wall_normal", 3),
+    ("joint_torque", robot.NUM_JOINTS),
+    ("position", 3),
+    ("orientation", 4),
+    ("velocity", 3),
+    ("ang_vel_world", 3),
+    ("foot_friction", len(robot.LEGS)),
+    ("link_mass", robot.NUM_LINKS),
+    ("external_force", 3),
+    ("external_torque", 3),
+)
+
+
+def layout(blocks) -> dict[str, slice]:
+    """Block name -> slice of the observation vector."""
+    out, at = {}, 0
+    for name, size in blocks:
+        out[name] = slice(at, at + size)
+        at += size
+    return out
+
+
+def policy_layout(num_commands: int) -> dict[str, slice]:
+    return layout((*POLICY_BLOCKS, ("commands", num_commands)))
+
+
+CRITIC_LAYOUT = layout(CRITIC_BLOCKS)
+CRITIC_DIM = sum(size for _, size in CRITIC_BLOCKS)  # 58
+assert CRITIC_DIM == 58 and sum(size for _, size in POLICY_BLOCKS) == 32
+
+TASK_TERMS = {"climb": kw.CLIMB_TERMS, "walk": kw.WALK_TERMS}
+CACHE_DIR = Path(os.environ.get("KLEIYN_CACHE", Path.home() / ".cache" / "kleiyn-newton"))
+
+
+def resolve_terrain(cfg: EnvConfig) -> Path | None:
+    """The terrain USD of a config: a committed terrain by name, "flat", a path, or (``fixed_radius``) a chimney
+    grid with a fixed junction radius r, generated once into the cache."""
+    if cfg.fixed_radius is not None:
+        r = float(cfg.fixed_radius)
+        if not 0.0 <= r < 0.45:
+            raise ValueError(f"fixed_radius {r} m outside [0, 0.45)")
+        path = CACHE_DIR / f"terrain_climb_grid_r{r:.3f}.usdc"
+        if not path.is_file():
+            base = ClimbGridConfig()
+            write_terrain_usd(chimney_grid(dataclasses.replace(base, radius_start=r, radius_end=r)), path)
+        return path
+    if cfg.terrain == "flat":
+        return None
+    committed = {"climb_grid": paths.CLIMB_GRID_USD, "climb_eval": paths.CLIMB_EVAL_USD, "walk_grid": paths.WALK_GRID_USD}
+    path = committed.get(cfg.terrain, Path(cfg.terrain))
+    if not path.is_file():
+        raise FileNotFoundError(f"terrain {cfg.terrain!r}: no such committed terrain or file")
+    return path
+
+
+def flat_table() -> TerrainGrid:
+    return TerrainGrid(
+        name="flat", num_levels=1, num_columns=1, origins=np.array([[0.0, 0.0, robot.STANDING_HEIGHT]]),
+        level=np.zeros(1, dtype=int), column=np.zeros(1, dtype=int),
+        params={"spawn_fold": np.zeros(1), "spawn_foot_x": np.full(1, robot.HIP_X)},
+    )
+
+
+class _Buffers:
+    """Device arrays of the task, allocated once (graph capture needs fixed addresses)."""
+
+    def __init__(self, n: int, num_actions: int, num_terms: int, num_policy: int, device):
+        z = lambda *shape, dtype=float: wp.zeros(shape, dtype=dtype, device=device)  # noqa: E731
+        s = ks.NUM_SLOTS
+        self.actions = z(n, num_actions)  # raw policy output, written from torch
+        self.clipped = z(n, num_actions)
+        self.last_actions = z(n, num_actions)
+        self.targets = z(n, num_actions)
+        self.torque_joint = z(n, num_actions)  # control-period mean, model joint order
+        self.wrench = z(n, dtype=wp.spatial_vector)
+        self.base_pos = z(n, dtype=wp.vec3)
+        self.base_vel = z(n, dtype=wp.vec3)
+        self.base_quat = z(n, dtype=wp.quat)
+        self.gravity_b = z(n, dtype=wp.vec3)
+        self.ang_vel_b = z(n, dtype=wp.vec3)
+        self.ang_vel_w = z(n, dtype=wp.vec3)
+        self.lin_vel_b = z(n, dtype=wp.vec3)
+        self.yaw = z(n)
+        self.joint_pos = z(n, s)
+        self.joint_vel = z(n, s)
+        self.joint_acc = z(n, s)
+        self.last_joint_vel = z(n, s)
+        self.torque = z(n, s)
+        self.foot_z = z(n, ks.NUM_FEET)
+        self.wall_dist = z(n)
+        self.wall_normal_b = z(n, dtype=wp.vec3)
+        self.command = z(n, 3)
+        self.air_time = z(n, ks.NUM_FEET)
+        self.landing_air_time = z(n, ks.NUM_FEET)
+        self.first_contact = z(n, ks.NUM_FEET, dtype=int)
+        self.episode_length = z(n, dtype=int)
+        self.max_height = z(n)
+        self.spawn_height = z(n)
+        self.fell = z(n, dtype=int)
+        self.success = z(n, dtype=int)
+        self.time_out = z(n, dtype=int)
+        self.invalid = z(n, dtype=int)
+        self.done = z(n)
+        self.reset = z(n, dtype=wp.bool)
+        self.reset_world_mask = z(n + 1, dtype=wp.bool)  # SolverMuJoCo.reset: worlds + the global entry
+        self.reward = z(n)
+        self.raw = z(n, num_terms)
+        self.weighted = z(n, num_terms)
+        self.episode_sums = z(n, num_terms)
+        self.last_episode = z(n, num_terms + len(ke.EPISODE_STATS))
+        self.has_episode = z(n)
+        self.level = z(n, dtype=int)
+        self.cell = z(n, dtype=int)
+        self.foot_friction = z(n, ks.NUM_FEET)
+        self.policy = z(n, num_policy)
+        self.critic = z(n, CRITIC_DIM)
+        self.global_step = z(1, dtype=int)
+        self.push_count = z(1, dtype=int)
+
+
+class KleiynEnv(VecEnv):
+    """rsl-rl VecEnv for ``cfg.task`` ("climb" or "walk") with ``cfg.num_envs`` worlds on ``device``."""
+
+    def __init__(self, cfg: EnvConfig | str, device: str | None = None):
+        cfg = make_config(cfg) if isinstance(cfg, str) else cfg
+        if cfg.task not in TASK_TERMS:
+            raise ValueError(f"unknown task {cfg.task!r} (choose from: {', '.join(TASK_TERMS)})")
+        if cfg.num_envs < 1:
+            raise ValueError(f"num_envs must be a positive number of worlds, got {cfg.num_envs}")
+        self.cfg = cfg
+        self.terms = TASK_TERMS[cfg.task]
+        unknown = set(cfg.rewards) - set(self.terms)
+        if unknown:
+            raise ValueError(f"unknown reward terms for task {cfg.task!r}: {sorted(unknown)}")
+        self.command_names = tuple(cfg.commands)
+        n = self.num_envs = cfg.num_envs
+        self.max_episode_length = cfg.max_episode_length
+        self.step_dt = cfg.sim.control_dt
+        self._walk = cfg.task == "walk"
+
+        terrain = resolve_terrain(cfg)
+        self.table = read_cell_table(terrain) if terrain is not None else flat_table()
+        t = self.table
+        if not np.array_equal(t.level * t.num_columns + t.column, np.arange(t.num_cells)):
+            raise ValueError(f"terrain {t.name}: cells must be stored level-major")
+        rng = np.random.default_rng(cfg.seed)
+        level0 = min(max(cfg.curriculum.start_level, 0), t.num_levels - 1)
+        cells = level0 * t.num_columns + rng.integers(0, t.num_columns, n)
+        folds = t.params["spawn_fold"]
+        if not cfg.waist and np.any(folds[cells] != 0):
+            raise ValueError("the no-waist robot does not fit this terrain's narrowest chimneys (they need the waist)")
+        self.world = World(
+            n, device, waist=cfg.waist, sim=cfg.sim, terrain=terrain, origins=t.origins[cells],
+            folds=folds[cells], stances=t.params["spawn_foot_x"][cells], contact_forces=True,
+        )
+        w = self.world
+        self.index: RobotIndex = w.index
+        self.device = str(w.device)  # rsl-rl (multi-GPU) wants "cuda:N" strings
+        self.num_actions = self.index.num_joints
+        self._torch_device = torch.device(self.device)
+        if w.device.is_cuda:  # one stream for torch and warp: the graph, the action copy and the views stay ordered
+            wp.set_stream(wp.stream_from_torch(torch.cuda.current_stream(self._torch_device)), device=w.device)
+
+        with wp.ScopedDevice(w.device):
+            self._setup_actuators()
+            self._setup_constants(cells)
+            self.policy_layout = policy_layout(len(self.command_names))
+            num_policy = self.policy_layout["commands"].stop
+            self.buf = _Buffers(n, self.num_actions, len(self.terms), num_policy, w.device)
+            wp.copy(self.buf.cell, wp.array(cells.astype(np.int32), dtype=int))
+            wp.copy(self.buf.level, wp.array(np.full(n, level0, dtype=np.int32), dtype=int))
+            wp.copy(self.buf.max_height, wp.array(t.origins[cells, 2].astype(np.float32), dtype=float))
+            wp.copy(self.buf.spawn_height, self.buf.max_height)
+            self._setup_sensors()
+            self._randomize_physics()
+            self._first_observation()
+        self._views()
+        w.capture(self._step_graph)
+
+    # -- setup ----------------------------------------------------------------------------------------------------
+    def _setup_actuators(self):
+        """The env drives the joints with its own PD law and motor limits (kernels/control.py) through joint_f: the
+        MuJoCo position actuators imported from the USD drives are switched off."""
+        m, idx = self.world.model, self.index
+        ke, kd = m.joint_target_ke.numpy(), m.joint_target_kd.numpy()
+        ke[:], kd[:] = 0.0, 0.0
+        m.joint_target_ke.assign(ke)
+        m.joint_target_kd.assign(kd)
+        self.world.solver.notify_model_changed(newton.ModelFlags.JOINT_DOF_PROPERTIES)
+        joints = [robot.SPEC.joint(name) for name in idx.joint_names]
+        arr = lambda values: wp.array(np.asarray(values, dtype=np.float32), dtype=float)  # noqa: E731
+        self.c_default = arr([j.default for j in joints])
+        self.c_lower, self.c_upper = arr([j.lower for j in joints]), arr([j.upper for j in joints])
+        self.c_kp, self.c_kd = arr([j.kp for j in joints]), arr([j.kd for j in joints])
+        self.c_peak = arr([j.motor.peak_torque for j in joints])
+        self.c_no_load = arr([j.motor.no_load_speed for j in joints])
+
+    def _setup_constants(self, cells):
+        cfg, t, idx = self.cfg, self.table, self.index
+        arr = lambda values, dtype=float: wp.array(np.asarray(values), dtype=dtype)  # noqa: E731
+        slots = [robot.SPEC.joint(name) for name in robot.JOINT_NAMES]
+        mid = np.array([(j.lower + j.upper) / 2 for j in slots])
+        half = np.array([(j.upper - j.lower) / 2 for j in slots])
+        # Soft bands of the limit terms: 80 % of each joint's range about its middle (legged_gym's soft limits; the
+        # paper's clip(theta, 0.8 min, 0.8 max) is this for ranges centred on zero, and for the knee ranges, which
+        # exclude zero, would not bound the range at all), 60 % of the no-load speed, 80 % of the peak torque.
+        self.c_pos_lo, self.c_pos_hi = arr(mid - 0.8 * half), arr(mid + 0.8 * half)
+        speed = np.array([j.motor.no_load_speed for j in slots])
+        peak = np.array([j.motor.peak_torque for j in slots])
+        self.c_vel_lo, self.c_vel_hi = arr(-0.6 * speed), arr(0.6 * speed)
+        self.c_tau_lo, self.c_tau_hi = arr(-0.8 * peak), arr(0.8 * peak)
+        self.c_rated = arr([j.motor.rated_torque for j in slots])
+        self.c_collars = arr([robot.JOINT_NAMES.index(f"{leg}_collar") for leg in robot.LEGS], int)
+        self.c_slot_joint = arr(idx.spec_joint_dof, int)
+        self.c_feet = arr(idx.foot_bodies, int)
+        weights = np.array([cfg.rewards.get(name, 0.0) for name in self.terms])
+        self.c_weights = arr(weights)
+        lo = [cfg.commands[c][0] for c in self.command_names] + [0.0] * (3 - len(self.command_names))
+        hi = [cfg.commands[c][1] for c in self.command_names] + [0.0] * (3 - len(self.command_names))
+        self.c_cmd_lo, self.c_cmd_hi = arr(lo), arr(hi)
+        self.c_cell_origin = wp.array(t.origins.astype(np.float32), dtype=wp.vec3)
+        walls = t.params.get("width", np.full(t.num_cells, -2.0)) / 2.0
+        self.c_cell_wall_half = arr(walls)
+        spawn = self.world.spawn_joint_q(t.origins, t.params["spawn_fold"], t.params["spawn_foot_x"])
+        self.c_cell_spawn_q = wp.array(spawn.astype(np.float32), dtype=float)
+        self.c_body_com = self.world.model.body_com
+        dt = cfg.sim.control_dt
+        self._dt_scale = dt if cfg.reward_dt_scale else 1.0
+        steps = lambda seconds: max(1, round(seconds / dt))  # noqa: E731
+        rz = cfg.randomization
+        self._push_every = steps(rz.push_interval_s) if rz.enabled else 0
+        self._wrench_every = steps(rz.external_resample_s) if rz.enabled else 0
+        self._command_every = steps(cfg.command_resample_s)
+
+    def _setup_sensors(self):
+        """Contact forces on the paper's penalised links P and the feet, per world (SensorContact rows w * 10 + k)."""
+        idx = self.index
+        per_world = idx.contact_penalized_bodies + idx.foot_bodies
+        bodies = [w * idx.bodies_per_world + b for w in range(self.num_envs) for b in per_world]
+        self.sensor = newton.sensors.SensorContact(
+            self.world.model, sensing_bodies=bodies, request_contact_attributes=False
+        )
+
+    def _randomize_physics(self):
+        """Per-world foot friction, link masses and inertias (legged_gym draws these once, at creation)."""
+        cfg, m, idx = self.cfg, self.world.model, self.index
+        n, bpw = self.num_envs, idx.bodies_per_world
+        foot_shape = np.zeros((n, 4), dtype=np.int32)
+        worlds, first = np.unique(m.shape_world.numpy(), return_index=True)  # global shapes are world -1
+        first_shape = first[worlds >= 0]  # where each world's shapes start
+        foot_shape[:] = first_shape[:, None] + np.asarray(idx.foot_shapes)[None, :]
+        self._foot_shape = wp.array(foot_shape, dtype=int)
+        rz = cfg.randomization
+        if rz.enabled:
+            mass0 = wp.array(m.body_mass.numpy()[:bpw], dtype=float)
+            inertia0 = wp.array(m.body_inertia.numpy()[:bpw], dtype=wp.mat33)
+            wp.launch(kr.randomize_links, dim=(n, bpw), inputs=[
+                cfg.seed, bpw, mass0, inertia0, wp.vec2(*rz.mass_scale), wp.vec2(*rz.inertia_scale),
+                m.body_mass, m.body_inv_mass, m.body_inertia, m.body_inv_inertia])
+            wp.launch(kr.randomize_feet, dim=(n, 4), inputs=[
+                cfg.seed, self._foot_shape, wp.vec2(*rz.foot_friction), m.shape_material_mu, self.buf.foot_friction])
+            self.world.solver.notify_model_changed(
+                newton.ModelFlags.BODY_INERTIAL_PROPERTIES | newton.ModelFlags.SHAPE_PROPERTIES
+            )
+        else:
+            mu = m.shape_material_mu.numpy()[foot_shape]
+            self.buf.foot_friction.assign(mu.astype(np.float32))
+
+    # -- the step ---------------------------------------------------------------------------------------------------
+    def _substep(self):
+        w, b, idx = self.world, self.buf, self.index
+        wp.launch(kc.pd_torques, dim=(self.num_envs, self.num_actions), inputs=[
+            w.state_0.joint_q, w.state_0.joint_qd, b.targets, self.c_kp, self.c_kd, self.c_peak, self.c_no_load,
+            int(self.cfg.control.torque_speed_limit), idx.coords_per_world, idx.dofs_per_world,
+            1.0 / w.sim.substeps, w.control.joint_f, b.torque_joint])
+        wp.launch(kc.apply_body_wrench, dim=self.num_envs, inputs=[
+            b.wrench, idx.body("front_body"), idx.bodies_per_world, w.state_0.body_f])
+
+    def _robot_state(self, update_acc: int):
+        w, b, idx = self.world, self.buf, self.index
+        wp.launch(ks.robot_state, dim=self.num_envs, inputs=[
+            w.state_0.body_q, w.state_0.body_qd, self.c_body_com, w.state_0.joint_q, w.state_0.joint_qd,
+            b.torque_joint, idx.bodies_per_world, idx.coords_per_world, idx.dofs_per_world, idx.body("front_body"),
+            idx.body("back_body"), self.c_feet, self.c_slot_joint, b.cell, self.c_cell_origin, self.c_cell_wall_half,
+            self.step_dt, update_acc,
+            b.base_pos, b.base_vel, b.base_quat, b.gravity_b, b.ang_vel_b, b.ang_vel_w, b.lin_vel_b, b.yaw,
+            b.joint_pos, b.joint_vel, b.joint_acc, b.last_joint_vel, b.torque, b.foot_z, b.wall_dist,
+            b.wall_normal_b])
+
+    def _sample_commands_and_wrench(self):
+        cfg, b, n = self.cfg, self.buf, self.num_envs
+        wp.launch(kr.sample_commands, dim=n, inputs=[
+            cfg.seed, b.global_step, b.episode_length, self._command_every, self.c_cmd_lo, self.c_cmd_hi,
+            len(self.command_names), getattr(cfg, "min_command", 0.0), b.command])
+        rz = cfg.randomization
+        wp.launch(kr.sample_wrench, dim=n, inputs=[
+            cfg.seed, b.global_step, b.episode_length, self._wrench_every, rz.external_force, rz.external_torque,
+            b.wrench])
+
+    def _observations(self):
+        cfg, b, nz = self.cfg, self.buf, self.cfg.noise
+        on = 1.0 if nz.enabled else 0.0
+        wp.launch(ko.observations, dim=self.num_envs, inputs=[
+            b.ang_vel_b, b.gravity_b, b.joint_pos, b.joint_vel, b.command, len(self.command_names), b.wall_dist,
+            b.wall_normal_b, b.torque, b.base_pos, b.base_quat, b.base_vel, b.ang_vel_w, b.foot_friction,
+            self.world.model.body_mass, self.index.bodies_per_world, b.wrench, on * nz.ang_vel, on * nz.gravity,
+            on * nz.joint_pos, on * nz.joint_vel, on * nz.critic, cfg.seed, b.global_step, b.policy, b.critic])
+
+    def _first_observation(self):
+        self._sample_commands_and_wrench()
+        self._robot_state(0)
+        self._observations()
+
+    def _step_graph(self):
+        """Everything of one control step, on the device (captured as one graph)."""
+        cfg, w, b, idx, n = self.cfg, self.world, self.buf, self.index, self.num_envs
+        ctl = cfg.control
+        wp.launch(kc.actions_to_targets, dim=(n, self.num_actions), inputs=[
+            b.actions, self.c_default, self.c_lower, self.c_upper, ctl.action_scale, ctl.action_clip,
+            b.clipped, b.targets])
+        b.torque_joint.zero_()
+        rz = cfg.randomization
+        wp.launch(kr.push_robots, dim=n, inputs=[
+            cfg.seed, b.global_step, b.episode_length, self._push_every, wp.vec2(*rz.push_velocity),
+            idx.dofs_per_world, w.state_0.joint_qd, b.push_count])
+        w.simulate(self._substep)
+        self.sensor.update(w.state_0, w.contacts, observables=w.observables)
+        contact_force = self.sensor.total_force
+        self._robot_state(1)
+        if self._walk:
+            wp.launch(kw.feet_air_time, dim=(n, ks.NUM_FEET), inputs=[
+                contact_force, self.step_dt, b.air_time, b.landing_air_time, b.first_contact])
+        wp.launch(ke.terminations, dim=n, inputs=[
+            w.state_0.joint_q, w.state_0.joint_qd, idx.coords_per_world, idx.dofs_per_world, b.base_pos,
+            b.gravity_b, contact_force, self.max_episode_length, getattr(cfg, "success_height", 0.0),
+            cfg.fall_gravity_z, int(self._walk), b.episode_length, b.max_height, b.fell, b.success, b.time_out,
+            b.invalid, b.done, b.reset, b.reset_world_mask])
+        self._rewards(contact_force)
+        wp.launch(ke.finish_episodes, dim=n, inputs=[
+            b.reset, b.episode_sums, len(self.terms), b.episode_length, self.step_dt, b.success, b.fell,
+            b.time_out, b.invalid, b.max_height, b.spawn_height, b.base_pos, b.level, b.last_episode,
+            b.has_episode])
+        self._curriculum()
+        wp.copy(b.last_actions, b.clipped)
+        self._reset_masked()
+        self._sample_commands_and_wrench()
+        self._robot_state(0)
+        self._observations()
+        wp.launch(ke.count_step, dim=1, inputs=[b.global_step])
+
+    def _curriculum(self):
+        """Next level and cell of every world in ``buf.reset``."""
+        cfg, b, cur = self.cfg, self.buf, self.cfg.curriculum
+        if self._walk:
+            promote, demote = WalkGridConfig().cell_size / 2.0, 0.5
+        else:
+            promote, demote = cur.promote_height, cur.demote_height
+        wp.launch(ke.update_curriculum, dim=self.num_envs, inputs=[
+            b.reset, ke.CURRICULUM_MODES[cur.mode], int(self._walk), b.success, b.invalid, b.max_height,
+            b.base_pos, b.command, b.episode_length, self.step_dt, promote, demote, b.global_step,
+            max(1, cur.schedule_steps), self.table.num_levels, self.table.num_columns, cfg.seed, b.level, b.cell])
+
+    def _reset_masked(self):
+        """Reset the worlds in ``buf.reset`` (and only those) to their cell's spawn pose, keeping the solver
+        consistent: forward kinematics and SolverMuJoCo's per-world buffers for the same mask."""
+        w, b, idx, n = self.world, self.buf, self.index, self.num_envs
+        wp.launch(ke.reset_state, dim=(n, max(idx.coords_per_world, idx.dofs_per_world)), inputs=[
+            b.reset, b.cell, self.c_cell_spawn_q, idx.coords_per_world, idx.dofs_per_world, w.state_0.joint_q,
+            w.state_0.joint_qd])
+        wp.launch(ke.reset_buffers, dim=n, inputs=[
+            b.reset, b.cell, self.c_cell_origin, self.num_actions, b.episode_length, b.max_height,
+            b.spawn_height, b.last_actions, b.air_time])
+        newton.eval_fk(w.model, w.state_0.joint_q, w.state_0.joint_qd, w.state_0, mask=b.reset)
+        w.solver.reset(w.state_0, world_mask=b.reset_world_mask, flags=newton.StateFlags.NONE)
+
+    def _rewards(self, contact_force):
+        cfg, b, n = self.cfg, self.buf, self.num_envs
+        out = [b.raw, b.weighted, b.episode_sums, b.reward]
+        if self._walk:
+            wp.launch(kw.walk_rewards, dim=n, inputs=[
+                b.lin_vel_b, b.ang_vel_b, b.gravity_b, b.joint_pos, b.joint_acc, b.torque, b.clipped,
+                b.last_actions, self.num_actions, contact_force, b.landing_air_time, b.first_contact, b.command,
+                b.fell, b.invalid, self.c_pos_lo, self.c_pos_hi, self.c_rated, self.c_weights, self._dt_scale,
+                cfg.tracking_sigma, cfg.feet_air_time_target, *out])
+        else:
+            wp.launch(kw.climb_rewards, dim=n, inputs=[
+                b.base_pos, b.base_vel, b.gravity_b, b.yaw, b.joint_pos, b.joint_vel, b.joint_acc, b.torque,
+                b.foot_z, contact_force, b.command, b.fell, b.invalid, self.c_pos_lo, self.c_pos_hi, self.c_vel_lo,
+                self.c_vel_hi, self.c_tau_lo, self.c_tau_hi, self.c_rated, self.c_collars, self.c_weights,
+                self._dt_scale, cfg.tracking_sigma, cfg.success_height, cfg.low_foot_height,
+                cfg.base_height_target, *out])
+
+    # -- torch side -------------------------------------------------------------------------------------------------
+    def _views(self):
+        t = lambda a: wp.to_torch(a)  # noqa: E731  (zero-copy)
+        b = self.buf
+        self._t_actions = t(b.actions)
+        self._t_policy, self._t_critic = t(b.policy), t(b.critic)
+        self._t_reward, self._t_done, self._t_time_out = t(b.reward), t(b.done), t(b.time_out)
+        self._t_episode_length = t(b.episode_length)
+        self._t_last_episode, self._t_has_episode = t(b.last_episode), t(b.has_episode)
+        self._t_level, self._t_invalid = t(b.level), t(b.invalid)
+        self._invalid_total = torch.zeros((), device=self._torch_device)
+        self._log_names = [f"Episode_Reward/{name}" for name in self.terms] + [
+            f"Episode/{name}" for name in ke.EPISODE_STATS
+        ]
+
+    @property
+    def unwrapped(self):
+        return self
+
+    @property
+    def episode_length_buf(self) -> torch.Tensor:
+        """Steps into each world's episode (a view of the device counter the kernels use)."""
+        return self._t_episode_length
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor):
+        # rsl-rl assigns a new tensor (init_at_random_ep_len): copy it in, the graph keeps reading the same memory.
+        self._t_episode_length.copy_(value.to(self._t_episode_length.dtype))
+
+    def get_observations(self) -> TensorDict:
+        return TensorDict(
+            {"policy": self._t_policy.clone(), "critic": self._t_critic.clone()},
+            batch_size=[self.num_envs], device=self._torch_device,
+        )
+
+    def step(self, actions: torch.Tensor):
+        self._t_actions.copy_(actions)
+        self.world.step()
+        self._invalid_total += self._t_invalid.sum()
+        extras = {"time_outs": self._t_time_out > 0, "log": self._log()}
+        return self.get_observations(), self._t_reward.clone(), self._t_done.clone(), extras
+
+    def _log(self) -> dict[str, torch.Tensor]:
+        """Means over the last finished episode of every world that has finished one (device tensors; rsl-rl turns
+        them into numbers once per iteration)."""
+        has = self._t_has_episode
+        means = (self._t_last_episode * has[:, None]).sum(0) / has.sum().clamp(min=1.0)
+        log = dict(zip(self._log_names, means.unbind()))
+        log["Curriculum/level"] = self._t_level.float().mean()
+        log["Metrics/invalid_resets_total"] = self._invalid_total.clone()
+        return log
+
+    # -- convenience ------------------------------------------------------------------------------------------------
+    def term_view(self, name: str) -> torch.Tensor:
+        """Raw per-world values of a reward term at the last step (before weighting)."""
+        return wp.to_torch(self.buf.raw)[:, self.terms.index(name)]

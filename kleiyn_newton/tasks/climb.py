@@ -1,0 +1,41 @@
+"""The chimney-climbing task (paper, "Reinforcement Learning via CGCL"): climb between two walls at a commanded
+vertical speed v_z_ref in [0, 0.6] m/s, from standing on the floor (p_z = 0.4 m) to p_z >= 3 m."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from kleiyn_newton.tasks.config import EnvConfig
+
+# The paper's reward table, in the order of the reward kernel's terms (kernels/rewards.py: CLIMB_TERMS).
+CLIMB_REWARDS = {
+    "tracking_velocity": 3.0,
+    "collision": -1.0,
+    "climb_high": 5.0,
+    "termination": -500.0,
+    "orientation": -10.0,
+    "rated_torques": -3e-2,
+    "dof_acc": -1e-6,
+    "dof_vel": -3e-4,
+    "dof_pos_limits": -10.0,
+    "dof_vel_limits": -0.1,
+    "torque_limits": -1e-3,
+    "center": -0.1,
+    "yaw": -1.0,
+    "collar_angles": -1.0,
+    "low_foot": 0.05,
+    "base_height": 0.4,
+}
+
+
+@dataclass
+class ClimbConfig(EnvConfig):
+    task: str = "climb"
+    terrain: str = "climb_grid"
+    commands: dict[str, tuple[float, float]] = field(default_factory=lambda: {"v_z": (0.0, 0.6)})
+    rewards: dict[str, float] = field(default_factory=lambda: dict(CLIMB_REWARDS))
+    success_height: float = 3.0  # [m] waist height that counts a success and resets
+    fall_gravity_z: float = 0.2  # terminate when the gravity direction's z in the body frame exceeds this
+    tracking_sigma: float = 0.01  # f(x, sigma) of the tracking term
+    base_height_target: float = 0.6  # [m] of the base-height term
+    low_foot_height: float = 0.2  # [m] of the low-foot term

@@ -1,0 +1,40 @@
+"""The locomotion task (paper, "Locomotion"): follow commanded (v_x, v_y, omega_z) over flat ground, rough ground
+and ~150 mm stairs, with the same robot and setup as climbing."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from kleiyn_newton.tasks.config import CurriculumConfig, EnvConfig
+
+# legged_gym's locomotion terms and weights, in the order of the reward kernel's terms (WALK_TERMS).
+WALK_REWARDS = {
+    "tracking_lin_vel": 1.0,
+    "tracking_ang_vel": 0.5,
+    "lin_vel_z": -2.0,
+    "ang_vel_xy": -0.05,
+    "orientation": -1.0,
+    "rated_torques": -1e-3,
+    "dof_acc": -2.5e-7,
+    "action_rate": -0.01,
+    "collision": -1.0,
+    "feet_air_time": 1.0,
+    "dof_pos_limits": -10.0,
+    "termination": -200.0,
+}
+
+
+@dataclass
+class WalkConfig(EnvConfig):
+    task: str = "walk"
+    terrain: str = "walk_grid"
+    commands: dict[str, tuple[float, float]] = field(
+        default_factory=lambda: {"v_x": (-1.0, 1.0), "v_y": (-0.5, 0.5), "omega_z": (-1.0, 1.0)}
+    )
+    rewards: dict[str, float] = field(default_factory=lambda: dict(WALK_REWARDS))
+    # Walking levels: promoted after walking off half a cell, demoted after covering under half the commanded way.
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    fall_gravity_z: float = -0.5  # terminate when tilted beyond 60 degrees
+    tracking_sigma: float = 0.25
+    feet_air_time_target: float = 0.5  # [s]
+    min_command: float = 0.2  # commands below this (norm of v_xy) are set to zero: standing still is a skill too
