@@ -188,7 +188,7 @@ class KleiynEnv(VecEnv):
         level0 = min(max(cfg.curriculum.start_level, 0), t.num_levels - 1)
         cells = level0 * t.num_columns + rng.integers(0, t.num_columns, n)
         folds = t.params["spawn_fold"]
-        if not cfg.waist and np.any(folds[cells] != 0):
+        if not cfg.waist and np.any(folds != 0):  # any cell: the curriculum may send a world there later
             raise ValueError("the no-waist robot does not fit this terrain's narrowest chimneys (they need the waist)")
         self.world = World(
             n, device, waist=cfg.waist, sim=cfg.sim, terrain=terrain, origins=t.origins[cells],
@@ -216,7 +216,7 @@ class KleiynEnv(VecEnv):
             self._randomize_physics()
             self._first_observation()
         self._views()
-        w.capture(self._step_graph)
+        w.capture(self._step_graph, keep=[a for a in vars(self.buf).values() if isinstance(a, wp.array)])
 
     # -- setup ----------------------------------------------------------------------------------------------------
     def _setup_actuators(self):
@@ -392,8 +392,9 @@ class KleiynEnv(VecEnv):
     def _curriculum(self):
         """Next level and cell of every world in ``buf.reset``."""
         cfg, b, cur = self.cfg, self.buf, self.cfg.curriculum
-        if self._walk:
-            promote, demote = WalkGridConfig().cell_size / 2.0, 0.5
+        if self._walk:  # walked off half a cell / covered under half the commanded way
+            size = self.table.params.get("cell_size", np.array([WalkGridConfig().cell_size]))
+            promote, demote = float(size[0]) / 2.0, 0.5
         else:
             promote, demote = cur.promote_height, cur.demote_height
         wp.launch(ke.update_curriculum, dim=self.num_envs, inputs=[

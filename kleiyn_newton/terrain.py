@@ -436,6 +436,7 @@ def walk_grid(cfg: WalkGridConfig = WalkGridConfig(), name: str = "walk_grid") -
         params={
             "step_height": np.asarray(step),
             "roughness": np.asarray(rough),
+            "cell_size": np.full(n, cfg.cell_size),
             "spawn_fold": np.zeros(n),
             "spawn_foot_x": np.full(n, HIP_X),
         },

@@ -335,18 +335,27 @@ class World:
     def can_capture(self) -> bool:
         return self.sim.use_graph and (self.device.is_cpu or self.device.is_mempool_enabled)
 
-    def capture(self, fn=None) -> None:
-        """Record ``fn`` (default: ``simulate``) as a graph; ``step()`` then replays it. Runs ``fn`` once eagerly
-        first, which compiles the kernels and creates the solver's lazy buffers (and advances the state once)."""
+    def capture(self, fn=None, keep=()) -> None:
+        """Record ``fn`` (default: ``simulate``) as a graph; ``step()`` then replays it. ``fn`` runs once eagerly
+        first (compiling its kernels and creating the solver's lazy buffers); the states, the control, the arrays in
+        ``keep`` and the solver's per-world buffers are then put back as they were, so capturing does not advance
+        the simulation and a replayed step equals an eager one."""
         fn = fn or self.simulate
+        self._step_fn = fn
         if not self.can_capture:
-            self.graph, self._step_fn = None, fn
+            self.graph = None
             return
         with wp.ScopedDevice(self.device):
+            arrays = [a for obj in (self.state_0, self.state_1, self.control) for a in vars(obj).values()
+                      if isinstance(a, wp.array)] + list(keep)
+            saved = [wp.clone(a) for a in arrays]
             fn()
+            for a, b in zip(arrays, saved):
+                wp.copy(a, b)
+            self.solver.reset(self.state_0, flags=newton.StateFlags.NONE)  # warm starts and applied forces
             with wp.ScopedCapture() as capture:
                 fn()
-        self.graph, self._step_fn = capture.graph, fn
+        self.graph = capture.graph
 
     def step(self) -> None:
         """Advance one control period (replaying the captured graph if there is one)."""

@@ -163,7 +163,7 @@ def action_rate(a: wp.array2d[float], prev: wp.array2d[float], w: int, n: int) -
 @wp.func
 def store(raw: wp.array2d[float], weighted: wp.array2d[float], sums: wp.array2d[float], w: int, k: int,
           value: float, weight: float, scale: float, valid: float) -> float:
-    r = value * valid
+    r = wp.where(valid > 0.5, value, 0.0)  # not value * valid: NaN * 0 is NaN
     v = r * weight * scale
     raw[w, k] = r
     weighted[w, k] = v

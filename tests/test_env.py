@@ -1,0 +1,510 @@
+"""The environments on the CPU device: reward terms against numpy re-implementations of the paper's formulas,
+observation layout and content against Newton's state, masked resets, curriculum, randomisation, NaN handling,
+rollouts, zero-copy views, and graph replay against eager launches."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+import warp as wp
+
+from kleiyn_newton import robot
+from kleiyn_newton import terrain as T
+from kleiyn_newton.assets.terrain import write_terrain_usd
+from kleiyn_newton.env import CRITIC_LAYOUT, KleiynEnv, policy_layout
+from kleiyn_newton.kernels import control as kc
+from kleiyn_newton.kernels.rewards import CONTACT_BODIES, PENALIZED
+from kleiyn_newton.tasks import make_config
+from kleiyn_newton.tasks.climb import CLIMB_REWARDS
+from kleiyn_newton.world import SimConfig
+from reference import quat_rotate
+
+N = 4
+
+
+@pytest.fixture(scope="session")
+def small_climb_terrain(tmp_path_factory):
+    """Three levels of two widths with 2 m walls: the curriculum's structure at a CPU-friendly size."""
+    cfg = T.ClimbGridConfig(levels=3, widths=(0.9, 1.1), length=2.0, spacing=(2.8, 3.0))
+    return write_terrain_usd(T.chimney_grid(cfg), tmp_path_factory.mktemp("terrain") / "climb_small.usdc")
+
+
+def climb_config(terrain, **kw):
+    return make_config("climb", num_envs=N, terrain=str(terrain), **kw)
+
+
+@pytest.fixture(scope="session")
+def climb_env(small_climb_terrain):
+    return KleiynEnv(climb_config(small_climb_terrain), "cpu")
+
+
+@pytest.fixture(scope="session")
+def walk_env():
+    return KleiynEnv(make_config("walk", num_envs=N), "cpu")
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Reward terms
+# ---------------------------------------------------------------------------------------------------------------------
+
+
+def f_paper(x, sigma):
+    return np.exp(-(x**2) / sigma) - 0.6 * x**2
+
+
+def climb_terms_numpy(s, env):
+    """The paper's reward table, term by term, from the same random state."""
+    slots = [robot.SPEC.joint(n) for n in robot.JOINT_NAMES]
+    lo = np.array([j.lower for j in slots])
+    hi = np.array([j.upper for j in slots])
+    mid, half = (lo + hi) / 2, (hi - lo) / 2
+    speed = np.array([j.motor.no_load_speed for j in slots])
+    peak = np.array([j.motor.peak_torque for j in slots])
+    rated = np.array([j.motor.rated_torque for j in slots])
+    excess = lambda x, a, b: np.linalg.norm(x - np.clip(x, a, b), axis=1)  # noqa: E731
+    p, v, g = s["base_pos"], s["base_vel"], s["gravity_b"]
+    collars = [robot.JOINT_NAMES.index(f"{leg}_collar") for leg in robot.LEGS]
+    cfg = env.cfg
+    return {
+        "tracking_velocity": f_paper((v[:, 2] - s["command"][:, 0]) ** 2 + v[:, 0] ** 2, 0.01),
+        "collision": (np.linalg.norm(s["contact"][:, :PENALIZED], axis=2) > 0.1).sum(1),
+        "climb_high": (p[:, 2] > 3.0).astype(float),
+        "termination": s["fell"].astype(float),
+        "orientation": g[:, 0] ** 2 + g[:, 1] ** 2,
+        "rated_torques": ((s["torque"] / rated) ** 2).sum(1),
+        "dof_acc": (s["joint_acc"] ** 2).sum(1),
+        "dof_vel": (s["joint_vel"] ** 2).sum(1),
+        "dof_pos_limits": excess(s["joint_pos"], mid - 0.8 * half, mid + 0.8 * half),
+        "dof_vel_limits": excess(s["joint_vel"], -0.6 * speed, 0.6 * speed),
+        "torque_limits": excess(s["torque"], -0.8 * peak, 0.8 * peak),
+        "center": p[:, 1] ** 2,
+        "yaw": s["yaw"] ** 2,
+        "collar_angles": (s["joint_pos"][:, collars] ** 2).sum(1),
+        "low_foot": np.log(np.maximum(s["foot_z"], 1e-3) / cfg.low_foot_height).sum(1),
+        "base_height": (p[:, 2] - 0.6) + 9.0 * np.minimum(p[:, 2] - 0.6, 0.0),
+    }
+
+
+def random_state(env, seed):
+    rng = np.random.default_rng(seed)
+    n = env.num_envs
+    s = {
+        "base_pos": rng.uniform([-0.5, -0.5, 0.0], [0.5, 0.5, 3.5], (n, 3)),
+        "base_vel": rng.normal(0, 0.5, (n, 3)),
+        "gravity_b": rng.normal(0, 0.5, (n, 3)),
+        "yaw": rng.uniform(-np.pi, np.pi, n),
+        "joint_pos": rng.uniform(-3.0, 3.0, (n, 13)),
+        "joint_vel": rng.normal(0, 12.0, (n, 13)),
+        "joint_acc": rng.normal(0, 300.0, (n, 13)),
+        "torque": rng.normal(0, 20.0, (n, 13)),
+        "foot_z": rng.uniform(-0.05, 0.5, (n, 4)),
+        "contact": rng.normal(0, 1.0, (n, CONTACT_BODIES, 3)) * rng.integers(0, 2, (n, CONTACT_BODIES, 1)),
+        "command": np.c_[rng.uniform(0, 0.6, n), np.zeros((n, 2))],
+        "fell": rng.integers(0, 2, n),
+    }
+    # Edge cases: a foot exactly on / below the floor, joints exactly at their soft limits, torque exactly 80 %.
+    s["foot_z"][0] = [0.0, -0.02, 1e-4, 0.2]
+    slots = [robot.SPEC.joint(n) for n in robot.JOINT_NAMES]
+    lo = np.array([j.lower for j in slots])
+    hi = np.array([j.upper for j in slots])
+    s["joint_pos"][1] = (lo + hi) / 2 + 0.8 * (hi - lo) / 2
+    s["torque"][1] = 0.8 * np.array([j.motor.peak_torque for j in slots])
+    s["base_pos"][2, 2] = 3.0  # exactly at the success height: not "above" it
+    return s
+
+
+def load_state(env, s):
+    b = env.buf
+    for name in ("base_pos", "base_vel", "gravity_b"):
+        getattr(b, name).assign(s[name].astype(np.float32))
+    for name in ("yaw", "joint_pos", "joint_vel", "joint_acc", "torque", "foot_z", "command"):
+        getattr(b, name).assign(s[name].astype(np.float32))
+    b.fell.assign(s["fell"].astype(np.int32))
+    b.invalid.zero_()
+    contact = wp.array(s["contact"].reshape(-1, 3).astype(np.float32), dtype=wp.vec3, device="cpu")
+    return contact
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_climb_reward_terms_match_the_paper(climb_env, seed):
+    env = climb_env
+    s = random_state(env, seed)
+    env.buf.episode_sums.zero_()
+    env._rewards(load_state(env, s))
+    raw = env.buf.raw.numpy()
+    ref = climb_terms_numpy(s, env)
+    assert list(ref) == list(env.terms)
+    for k, name in enumerate(env.terms):
+        np.testing.assert_allclose(raw[:, k], ref[name], rtol=2e-4, atol=1e-5, err_msg=name)
+    # Edge cases computed as the formula says.
+    assert raw[1, env.terms.index("dof_pos_limits")] == pytest.approx(0.0, abs=1e-5)
+    assert raw[1, env.terms.index("torque_limits")] == pytest.approx(0.0, abs=1e-4)
+    assert raw[2, env.terms.index("climb_high")] == 0.0
+    assert np.isfinite(raw).all()
+    # Weighted by the paper's weights times the control period; the reward is their sum; episode sums accumulate.
+    w = np.array([CLIMB_REWARDS[n] for n in env.terms]) * env.step_dt
+    np.testing.assert_allclose(env.buf.weighted.numpy(), raw * w, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(env.buf.reward.numpy(), (raw * w).sum(1), rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(env.buf.episode_sums.numpy(), raw * w, rtol=1e-5, atol=1e-7)
+
+
+def test_walk_reward_terms(walk_env):
+    env = walk_env
+    rng = np.random.default_rng(5)
+    n = env.num_envs
+    b = env.buf
+    lin, ang, g = rng.normal(0, 0.7, (n, 3)), rng.normal(0, 0.7, (n, 3)), rng.normal(0, 0.5, (n, 3))
+    cmd = rng.uniform(-1, 1, (n, 3))
+    act, last = rng.normal(0, 1, (n, env.num_actions)), rng.normal(0, 1, (n, env.num_actions))
+    air, first = rng.uniform(0, 1, (n, 4)), rng.integers(0, 2, (n, 4))
+    for arr, val in ((b.lin_vel_b, lin), (b.ang_vel_b, ang), (b.gravity_b, g), (b.command, cmd), (b.clipped, act),
+                     (b.last_actions, last), (b.landing_air_time, air)):
+        arr.assign(val.astype(np.float32))
+    b.first_contact.assign(first.astype(np.int32))
+    b.fell.zero_()
+    b.invalid.zero_()
+    contact = wp.zeros(n * CONTACT_BODIES, dtype=wp.vec3, device="cpu")
+    env._rewards(contact)
+    raw = b.raw.numpy()
+    t = env.terms
+    sig = env.cfg.tracking_sigma
+    moving = (cmd[:, :2] ** 2).sum(1) > 0.01
+    np.testing.assert_allclose(raw[:, t.index("tracking_lin_vel")], np.exp(-((cmd[:, :2] - lin[:, :2]) ** 2).sum(1) / sig), rtol=1e-5)
+    np.testing.assert_allclose(raw[:, t.index("tracking_ang_vel")], np.exp(-((cmd[:, 2] - ang[:, 2]) ** 2) / sig), rtol=1e-5)
+    np.testing.assert_allclose(raw[:, t.index("lin_vel_z")], lin[:, 2] ** 2, rtol=1e-5)
+    np.testing.assert_allclose(raw[:, t.index("ang_vel_xy")], (ang[:, :2] ** 2).sum(1), rtol=1e-5)
+    np.testing.assert_allclose(raw[:, t.index("action_rate")], ((act - last) ** 2).sum(1), rtol=1e-5)
+    np.testing.assert_allclose(raw[:, t.index("feet_air_time")], ((air - 0.5) * first).sum(1) * moving, rtol=1e-5, atol=1e-6)
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Control
+# ---------------------------------------------------------------------------------------------------------------------
+
+
+def test_pd_torque_with_torque_speed_line():
+    rng = np.random.default_rng(3)
+    n, j = 64, 13
+    cpw, dpw = 7 + j, 6 + j
+    q, qd = rng.uniform(-2, 2, (n, cpw)), rng.uniform(-20, 20, (n, dpw))
+    tgt = rng.uniform(-2, 2, (n, j))
+    kp, kd = rng.uniform(20, 120, j), rng.uniform(0.5, 4, j)
+    peak, speed = rng.uniform(10, 50, j), rng.uniform(10, 25, j)
+    joint_f = wp.zeros(n * dpw, dtype=float, device="cpu")
+    mean = wp.zeros((n, j), dtype=float, device="cpu")
+    a = lambda x: wp.array(np.asarray(x, dtype=np.float32).ravel(), dtype=float, device="cpu")  # noqa: E731
+    wp.launch(kc.pd_torques, dim=(n, j), device="cpu", inputs=[
+        a(q), a(qd), wp.array(tgt.astype(np.float32), dtype=float, device="cpu"), a(kp), a(kd), a(peak), a(speed),
+        1, cpw, dpw, 0.25, joint_f, mean])
+    qj, qdj = q[:, 7:], qd[:, 6:]
+    tau = kp * (tgt - qj) - kd * qdj
+    limit = np.where(tau * qdj > 0, peak * np.clip(1 - np.abs(qdj) / speed, 0, 1), peak)
+    ref = np.clip(tau, -limit, limit)
+    got = joint_f.numpy().reshape(n, dpw)
+    np.testing.assert_allclose(got[:, 6:], ref, rtol=1e-4, atol=1e-3)
+    assert np.all(got[:, :6] == 0.0)  # the floating base is never driven
+    np.testing.assert_allclose(mean.numpy(), 0.25 * ref, rtol=1e-4, atol=1e-3)
+    # Faster than the no-load speed, a motor cannot drive the joint further at all.
+    driving_fast = (tau * qdj > 0) & (np.abs(qdj) >= speed)
+    assert driving_fast.any() and np.all(got[:, 6:][driving_fast] == 0.0)
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Observations
+# ---------------------------------------------------------------------------------------------------------------------
+
+
+def test_observation_layout_is_the_papers():
+    pol = policy_layout(1)
+    assert [(k, s.start, s.stop) for k, s in pol.items()] == [
+        ("ang_vel", 0, 3), ("gravity", 3, 6), ("joint_pos", 6, 19), ("joint_vel", 19, 32), ("commands", 32, 33)]
+    assert [(k, s.stop - s.start) for k, s in CRITIC_LAYOUT.items()] == [
+        ("wall_distance", 1), ("wall_normal", 3), ("joint_torque", 13), ("position", 3), ("orientation", 4),
+        ("velocity", 3), ("ang_vel_world", 3), ("foot_friction", 4), ("link_mass", 18), ("external_force", 3),
+        ("external_torque", 3)]  # fmt: skip
+    assert CRITIC_LAYOUT["external_torque"].stop == 58
+
+
+@pytest.fixture(scope="module")
+def quiet_climb_env(small_climb_terrain):
+    """No noise, for checking observation contents against Newton's state."""
+    cfg = climb_config(small_climb_terrain)
+    cfg.noise.enabled = False
+    return KleiynEnv(cfg, "cpu")
+
+
+def test_observations_match_newton_state(quiet_climb_env):
+    env = quiet_climb_env
+    for _ in range(5):
+        obs, *_ = env.step(torch.zeros(N, env.num_actions))
+    pol, cri = obs["policy"].numpy(), obs["critic"].numpy()
+    lay = env.policy_layout
+    w = env.world
+    bq, bqd = w.body_q(), w.state_0.body_qd.numpy().reshape(N, -1, 6)
+    q = w.joint_q()
+    front = env.index.body("front_body")
+    qf = bq[:, front, 3:]
+    inv = lambda v: quat_rotate(qf * [-1, -1, -1, 1], v)  # noqa: E731
+    np.testing.assert_allclose(pol[:, lay["gravity"]], inv(np.array([0, 0, -1.0])), atol=1e-5)
+    np.testing.assert_allclose(pol[:, lay["ang_vel"]], inv(bqd[:, front, 3:]), atol=1e-4)
+    np.testing.assert_allclose(pol[:, lay["joint_pos"]], q[:, 7:], atol=1e-6)
+    np.testing.assert_allclose(pol[:, lay["joint_vel"]], w.joint_qd()[:, 6:], atol=1e-5)
+    np.testing.assert_allclose(pol[:, lay["commands"]][:, 0], env.buf.command.numpy()[:, 0])
+    assert np.all((pol[:, lay["commands"]] >= 0.0) & (pol[:, lay["commands"]] <= 0.6))
+    origin = env.table.origins[env.buf.cell.numpy()]
+    np.testing.assert_allclose(cri[:, CRITIC_LAYOUT["position"]], q[:, :3] - origin * [1, 1, 0], atol=1e-5)
+    np.testing.assert_allclose(cri[:, CRITIC_LAYOUT["link_mass"]], w.model.body_mass.numpy().reshape(N, -1), rtol=1e-6)
+    np.testing.assert_allclose(cri[:, CRITIC_LAYOUT["foot_friction"]], env.buf.foot_friction.numpy())
+    mu = w.model.shape_material_mu.numpy()[env._foot_shape.numpy()]
+    np.testing.assert_allclose(cri[:, CRITIC_LAYOUT["foot_friction"]], mu)
+    wrench = env.buf.wrench.numpy()
+    np.testing.assert_allclose(cri[:, CRITIC_LAYOUT["external_force"]], wrench[:, :3])
+    np.testing.assert_allclose(cri[:, CRITIC_LAYOUT["external_torque"]], wrench[:, 3:])
+    # Wall distance from the front body's centre of mass to the nearer wall plane, normal seen from the front body.
+    width = env.table.params["width"][env.buf.cell.numpy()]
+    com = bq[:, front, :3] + quat_rotate(qf, w.model.body_com.numpy()[front])
+    x = com[:, 0] - origin[:, 0]
+    np.testing.assert_allclose(cri[:, CRITIC_LAYOUT["wall_distance"]][:, 0], width / 2 - np.abs(x), atol=1e-5)
+    normal = np.where((x > 0)[:, None], [-1.0, 0, 0], [1.0, 0, 0])
+    np.testing.assert_allclose(cri[:, CRITIC_LAYOUT["wall_normal"]], inv(normal), atol=1e-5)
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Resets, NaN, curriculum, randomisation
+# ---------------------------------------------------------------------------------------------------------------------
+
+
+def test_masked_reset_changes_exactly_those_worlds(climb_env):
+    env = climb_env
+    for _ in range(10):
+        env.step(torch.randn(N, env.num_actions))
+    w, b = env.world, env.buf
+    before_q, before_qd, before_bq = w.joint_q(), w.joint_qd(), w.body_q()
+    before_len = b.episode_length.numpy().copy()
+    mask = np.array([True, False, True, False])
+    b.reset.assign(mask)
+    b.reset_world_mask.assign(np.append(mask, False))
+    env._reset_masked()
+    q, qd, bq = w.joint_q(), w.joint_qd(), w.body_q()
+    spawn = env.c_cell_spawn_q.numpy()[b.cell.numpy()]
+    for i in range(N):
+        if mask[i]:
+            np.testing.assert_allclose(q[i], spawn[i], atol=1e-6)
+            assert np.all(qd[i] == 0.0) and b.episode_length.numpy()[i] == 0
+            np.testing.assert_allclose(bq[i, 0, :3], spawn[i, :3], atol=1e-6)  # forward kinematics followed
+        else:
+            np.testing.assert_array_equal(q[i], before_q[i])
+            np.testing.assert_array_equal(qd[i], before_qd[i])
+            np.testing.assert_array_equal(bq[i], before_bq[i])
+            assert b.episode_length.numpy()[i] == before_len[i]
+    b.reset.zero_()
+    b.reset_world_mask.zero_()
+
+
+def test_nan_in_one_world_resets_only_that_world(small_climb_terrain):
+    env = KleiynEnv(climb_config(small_climb_terrain), "cpu")
+    for _ in range(3):
+        env.step(torch.zeros(N, env.num_actions))
+    qd = env.world.state_0.joint_qd.numpy().reshape(N, -1).copy()
+    qd[2, 8] = np.nan
+    env.world.state_0.joint_qd.assign(qd.ravel())
+    lengths = env.buf.episode_length.numpy().copy()
+    obs, rew, done, extras = env.step(torch.zeros(N, env.num_actions))
+    assert done.tolist() == [0.0, 0.0, 1.0, 0.0]
+    assert env.buf.invalid.numpy().tolist() == [0, 0, 1, 0]
+    assert np.isfinite(env.world.joint_q()).all() and np.isfinite(env.world.joint_qd()).all()
+    assert torch.isfinite(obs["policy"]).all() and torch.isfinite(obs["critic"]).all() and torch.isfinite(rew).all()
+    assert rew[2] == 0.0 and not extras["time_outs"][2]
+    new = env.buf.episode_length.numpy()
+    assert new[2] == 0 and all(new[i] == lengths[i] + 1 for i in (0, 1, 3))
+    assert extras["log"]["Metrics/invalid_resets_total"].item() == 1.0
+    assert extras["log"]["Episode/invalid"].item() > 0.0
+
+
+def _curriculum_case(env, success, max_height, levels):
+    b = env.buf
+    n = env.num_envs
+    b.reset.assign(np.ones(n, dtype=bool))
+    b.success.assign(np.asarray(success, dtype=np.int32))
+    b.invalid.zero_()
+    b.max_height.assign(np.asarray(max_height, dtype=np.float32))
+    b.level.assign(np.asarray(levels, dtype=np.int32))
+    env._curriculum()
+    return b.level.numpy().copy(), b.cell.numpy().copy()
+
+
+def test_curriculum_promotes_and_demotes(climb_env):
+    env = climb_env
+    cur, t = env.cfg.curriculum, env.table
+    # success -> up; reached promote_height -> up; stuck below demote_height -> down; in between -> stays.
+    levels, cells = _curriculum_case(
+        env, [1, 0, 0, 0], [3.0, cur.promote_height + 0.01, cur.demote_height - 0.1, 1.2], [0, 1, 1, 1])
+    assert levels.tolist() == [1, 2, 0, 1]
+    assert np.all(cells // t.num_columns == levels) and np.all(t.level[cells] == levels)
+    # Clamped at both ends of the grid.
+    levels, _ = _curriculum_case(env, [1, 1, 0, 0], [3.0, 3.0, 0.0, 0.0], [2, 2, 0, 0])
+    assert levels.tolist() == [2, 2, 0, 0]
+    # Columns are drawn at random: over many resets, both widths appear.
+    seen = set()
+    for _ in range(8):
+        seen |= set(_curriculum_case(env, [0] * N, [1.2] * N, [1] * N)[1] % t.num_columns)
+    assert seen == {0, 1}
+    env.buf.reset.zero_()
+
+
+def test_schedule_and_fixed_curriculum(small_climb_terrain):
+    cfg = climb_config(small_climb_terrain)
+    cfg.curriculum = dataclasses.replace(cfg.curriculum, mode="schedule", schedule_steps=30)
+    env = KleiynEnv(cfg, "cpu")
+    env.buf.global_step.assign(np.array([20], dtype=np.int32))  # 2/3 of the way: level 2 of 3
+    levels, _ = _curriculum_case(env, [0] * N, [0.0] * N, [0] * N)
+    assert levels.tolist() == [2] * N
+    env.cfg.curriculum.mode = "fixed"  # the kernel reads the mode at launch
+    levels, _ = _curriculum_case(env, [1] * N, [3.0] * N, [1] * N)
+    assert levels.tolist() == [1] * N
+
+
+def test_fixed_radius_terrain(tmp_path, monkeypatch):
+    import kleiyn_newton.env as env_mod
+
+    monkeypatch.setattr(env_mod, "CACHE_DIR", tmp_path)
+    cfg = make_config("climb", num_envs=2, fixed_radius=0.26)
+    path = env_mod.resolve_terrain(cfg)
+    from kleiyn_newton.assets.terrain import read_cell_table
+
+    assert np.allclose(read_cell_table(path).params["radius"], 0.26)
+    with pytest.raises(ValueError, match="fixed_radius"):
+        env_mod.resolve_terrain(make_config("climb", fixed_radius=0.6))
+
+
+def test_randomised_values_in_range_and_different(climb_env):
+    env = climb_env
+    rz = env.cfg.randomization
+    mu = env.buf.foot_friction.numpy()
+    assert np.all((mu >= rz.foot_friction[0]) & (mu <= rz.foot_friction[1]))
+    assert len(np.unique(mu)) == mu.size  # every foot of every world its own draw
+    mass = env.world.model.body_mass.numpy().reshape(N, -1)
+    nominal = np.array([link.mass for link in robot.SPEC.links])
+    scale = mass / nominal
+    assert np.all((scale >= rz.mass_scale[0] - 1e-6) & (scale <= rz.mass_scale[1] + 1e-6))
+    assert np.all(np.std(scale, axis=0) > 0)
+    inertia = env.world.model.body_inertia.numpy().reshape(N, -1, 3, 3)
+    nominal_i = np.array([np.diag(link.inertia) for link in robot.SPEC.links])
+    ratio = inertia[:, :, 0, 0] / nominal_i[None, :, 0, 0] / scale
+    assert np.all((ratio >= rz.inertia_scale[0] - 1e-5) & (ratio <= rz.inertia_scale[1] + 1e-5))
+    # In-episode draws: wrench bounds, commands in their range.
+    wrench = env.buf.wrench.numpy()
+    assert np.all(np.abs(wrench[:, :3]) <= rz.external_force) and np.all(np.abs(wrench[:, 3:]) <= rz.external_torque)
+    assert len(np.unique(wrench[:, 0])) == N
+    cmd = env.buf.command.numpy()[:, 0]
+    assert np.all((cmd >= 0.0) & (cmd <= 0.6)) and len(np.unique(cmd)) == N
+
+
+def test_pushes_change_base_velocity_within_range(small_climb_terrain):
+    cfg = climb_config(small_climb_terrain)
+    cfg.randomization = dataclasses.replace(cfg.randomization, push_interval_s=0.02)  # every step
+    env = KleiynEnv(cfg, "cpu")
+    b = env.buf
+    qd = env.world.state_0.joint_qd
+    before = qd.numpy().reshape(N, -1)[:, :3].copy()
+    from kleiyn_newton.kernels import randomization as kr
+
+    b.episode_length.assign(np.ones(N, dtype=np.int32))
+    wp.launch(kr.push_robots, dim=N, device="cpu", inputs=[
+        cfg.seed, b.global_step, b.episode_length, 1, wp.vec2(*cfg.randomization.push_velocity),
+        env.index.dofs_per_world, qd, b.push_count])
+    dv = np.linalg.norm(qd.numpy().reshape(N, -1)[:, :3] - before, axis=1)
+    assert np.all(dv <= 1.0 + 1e-6) and np.all(dv > 0) and len(np.unique(dv.round(6))) == N
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Rollouts, zero-copy, graph vs eager
+# ---------------------------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("task", ["climb", "walk"])
+def test_rollout_random_actions(task, climb_env, walk_env):
+    env = climb_env if task == "climb" else walk_env
+    obs = env.get_observations()
+    assert obs["policy"].shape == (N, 33 if task == "climb" else 35) and obs["critic"].shape == (N, 58)
+    finished = 0
+    for _ in range(100):
+        obs, rew, done, extras = env.step(torch.randn(N, env.num_actions))
+        assert torch.isfinite(obs["policy"]).all() and torch.isfinite(obs["critic"]).all()
+        assert torch.isfinite(rew).all() and rew.shape == (N,) and done.shape == (N,)
+        finished += int(done.sum())
+    log = extras["log"]
+    assert finished > 0  # random actions fall
+    assert all(f"Episode_Reward/{t}" in log for t in env.terms)
+    assert {"Episode/success", "Episode/length_s", "Curriculum/level"} <= set(log)
+    assert all(torch.isfinite(v) for v in log.values())
+    assert extras["time_outs"].dtype == torch.bool
+
+
+def test_zero_copy_and_no_host_reads_in_step(climb_env, monkeypatch):
+    env = climb_env
+    assert env._t_policy.data_ptr() == env.buf.policy.ptr
+    assert env._t_critic.data_ptr() == env.buf.critic.ptr
+    assert env._t_actions.data_ptr() == env.buf.actions.ptr
+    obs1 = env.get_observations()
+    assert obs1["policy"].data_ptr() != env._t_policy.data_ptr()  # rsl-rl keeps what it acted on: a copy
+
+    def forbidden(*_a, **_k):
+        raise AssertionError("host read inside step()")
+
+    monkeypatch.setattr(wp.array, "numpy", forbidden)
+    monkeypatch.setattr(torch.Tensor, "item", forbidden)
+    monkeypatch.setattr(torch.Tensor, "cpu", forbidden)
+    monkeypatch.setattr(torch.Tensor, "tolist", forbidden)
+    for _ in range(3):
+        env.step(torch.zeros(N, env.num_actions))
+    monkeypatch.undo()
+    assert env.world.graph is not None  # the step is one replayed graph
+
+
+def test_graph_replay_equals_eager_launches(small_climb_terrain):
+    envs = []
+    for graph in (True, False):
+        cfg = climb_config(small_climb_terrain, sim=SimConfig(use_graph=graph))
+        envs.append(KleiynEnv(cfg, "cpu"))
+    assert envs[0].world.graph is not None and envs[1].world.graph is None
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(15):
+        a = torch.randn(N, envs[0].num_actions, generator=gen)
+        outs = [e.step(a) for e in envs]
+    for k in ("policy", "critic"):
+        torch.testing.assert_close(outs[0][0][k], outs[1][0][k], rtol=1e-4, atol=1e-4)
+    torch.testing.assert_close(outs[0][1], outs[1][1], rtol=1e-4, atol=1e-5)
+
+
+def test_episode_length_buf_assignment_reaches_the_kernels(walk_env):
+    env = walk_env
+    env.episode_length_buf = torch.randint_like(env.episode_length_buf, high=int(env.max_episode_length))
+    target = env.episode_length_buf.clone()
+    np.testing.assert_array_equal(env.buf.episode_length.numpy(), target.numpy())
+
+
+def test_no_waist_env_keeps_the_layout(small_climb_terrain):
+    env = KleiynEnv(climb_config(small_climb_terrain, waist=False), "cpu")
+    assert env.num_actions == 12
+    obs, *_ = env.step(torch.zeros(N, 12))
+    w = robot.JOINT_NAMES.index("waist")
+    assert obs["policy"].shape == (N, 33)
+    assert np.all(env.buf.joint_pos.numpy()[:, w] == 0) and np.all(env.buf.torque.numpy()[:, w] == 0)
+    assert torch.all(obs["policy"][:, env.policy_layout["joint_pos"]][:, w].abs() <= env.cfg.noise.joint_pos)
+    with pytest.raises(ValueError, match="no-waist"):
+        KleiynEnv(make_config("climb", num_envs=1, terrain="climb_eval", waist=False), "cpu")
+
+
+def test_bad_configs():
+    with pytest.raises(ValueError, match="unknown task"):
+        make_config("swim")
+    with pytest.raises(ValueError, match="num_envs"):
+        KleiynEnv(make_config("walk", num_envs=0), "cpu")
+    with pytest.raises(ValueError, match="unknown reward"):
+        KleiynEnv(make_config("walk", num_envs=1, rewards={"flying": 1.0}), "cpu")
+    with pytest.raises(FileNotFoundError, match="terrain"):
+        KleiynEnv(make_config("walk", num_envs=1, terrain="/nope.usdc"), "cpu")
