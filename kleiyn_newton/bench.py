@@ -117,6 +117,62 @@ def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, w
     }
 
 
+def device_memory_used(device) -> int | None:
+    """Bytes in use on a CUDA device (cudaMemGetInfo), None on the CPU."""
+    if not device.is_cuda:
+        return None
+    wp.synchronize_device(device)
+    return int(device.total_memory - device.free_memory)
+
+
+def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeats: int, warmup: int) -> dict:
+    """The full environment step (physics + every task kernel + the torch side) with random actions, next to raw
+    physics of the same scene: the same worlds at the same cells, MuJoCo's PD holding the default pose."""
+    import torch  # noqa: PLC0415
+
+    from kleiyn_newton.env import KleiynEnv, resolve_terrain  # noqa: PLC0415
+    from kleiyn_newton.tasks import make_config  # noqa: PLC0415
+    from kleiyn_newton.world import World, resolve_device  # noqa: PLC0415
+
+    dev = resolve_device(device)
+    mem0 = device_memory_used(dev)
+    t0 = time.perf_counter()
+    cfg = make_config(task, num_envs=num_worlds)
+    env = KleiynEnv(cfg, str(dev))
+    build_s = time.perf_counter() - t0
+    mem1 = device_memory_used(dev)
+    actions = torch.zeros(num_worlds, env.num_actions, device=env.device)
+
+    def env_step():
+        actions.normal_()
+        env.step(actions)
+
+    per_env = time_steps(env_step, dev, steps, repeats, warmup)
+    cells = env.buf.cell.numpy()
+    t = env.table
+    raw = World(num_worlds, str(dev), waist=cfg.waist, sim=env.world.sim, terrain=resolve_terrain(cfg),
+                origins=t.origins[cells], folds=t.params["spawn_fold"][cells], stances=t.params["spawn_foot_x"][cells])
+    raw.capture()
+    per_raw = time_steps(raw.step, dev, steps, repeats, warmup)
+    env_rate, raw_rate = statistics.median(num_worlds / s for s in per_env), statistics.median(num_worlds / s for s in per_raw)
+    return {
+        "scenario": "env",
+        "task": task,
+        "worlds": num_worlds,
+        "terrain": cfg.terrain,
+        "mujoco_contacts": env.world.sim.use_mujoco_contacts,
+        "env_steps_per_s": env_rate,
+        "env_steps_per_s_min": min(num_worlds / s for s in per_env),
+        "env_steps_per_s_max": max(num_worlds / s for s in per_env),
+        "raw_physics_steps_per_s": raw_rate,
+        "kernel_overhead": 1.0 - env_rate / raw_rate,  # share of the env step spent outside raw physics
+        "env_memory_bytes_per_world": None if mem0 is None else (mem1 - mem0) / num_worlds,
+        "build_and_capture_s": build_s,
+        "graph": env.world.graph is not None,
+        "device": device_name(dev),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m kleiyn_newton.bench", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -127,8 +183,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--warmup", type=int, default=20, help="untimed control steps first (default: 20)")
     p.add_argument("--sim", nargs="*", default=[], metavar="KEY=VALUE",
                    help="SimConfig overrides, e.g. --sim cone=pyramidal impratio=1 iterations=10")
+    p.add_argument("--scenario", choices=["stand", "env"], default="stand",
+                   help="stand: raw physics of the standing robot; env: the full environment step with random "
+                        "actions next to raw physics of the same scene (default: stand)")
+    p.add_argument("--task", nargs="+", default=["climb", "walk"], help="env scenario: tasks (default: climb walk)")
     p.add_argument("--terrain", nargs="+", default=["flat"],
-                   help="flat, climb_grid, climb_eval, walk_grid or a terrain USD path; several run in turn")
+                   help="stand scenario: flat, climb_grid, climb_eval, walk_grid or a terrain USD path")
     p.add_argument("--json", type=Path, default=None, help="also write the results to this JSON file")
     args = p.parse_args(argv)
     if min(args.worlds) < 1 or args.steps < 1 or args.repeats < 1:
@@ -140,6 +200,18 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         p.error(str(exc))
     results = []
+    if args.scenario == "env":
+        print(f"{'task':6s} {'worlds':>7s} {'env-steps/s':>12s} {'raw physics':>12s} {'overhead':>9s} "
+              f"{'MiB/world':>9s}  device", flush=True)
+        for task in args.task:
+            for n in args.worlds:
+                r = bench_env(task, n, args.device, args.steps, args.repeats, args.warmup)
+                results.append(r)
+                mem = r["env_memory_bytes_per_world"]
+                mem = f"{mem / 2**20:9.3f}" if mem is not None else f"{'-':>9s}"
+                print(f"{task:6s} {n:7d} {r['env_steps_per_s']:12,.0f} {r['raw_physics_steps_per_s']:12,.0f} "
+                      f"{100 * r['kernel_overhead']:8.1f}% {mem}  {r['device']}", flush=True)
+        return _write(results, args.json)
     print(f"{'scenario':10s} {'terrain':18s} {'contacts':8s} {'worlds':>7s} {'env-steps/s':>12s} {'spread':>21s}  device",
           flush=True)
     for terrain in args.terrain:
@@ -151,10 +223,14 @@ def main(argv: list[str] | None = None) -> int:
             contacts = "mujoco" if r["mujoco_contacts"] else "newton"
             print(f"{r['scenario']:10s} {terrain:18s} {contacts:8s} {n:7d} {r['env_steps_per_s']:12,.0f} {spread:>21s}"
                   f"  {r['device']}", flush=True)
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(results, indent=2))
-        print(f"wrote {args.json}")
+    return _write(results, args.json)
+
+
+def _write(results: list[dict], path: Path | None) -> int:
+    if path:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(results, indent=2))
+        print(f"wrote {path}")
     return 0
 
 

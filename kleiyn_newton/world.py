@@ -53,7 +53,7 @@ class SimConfig:
     integrator: str = "implicitfast"
     iterations: int = 20
     ls_iterations: int = 20
-    nconmax: int | None = 160  # contacts per world (mesh terrain: up to ~110 when the robot lies in the U)
+    nconmax: int | None = 256  # contacts per world (a robot lying crumpled on a rough mesh wall: ~160)
     njmax: int | None = 256  # constraint rows per world
     use_graph: bool = True  # capture the control step as a graph (CUDA with a mempool, or the CPU)
     broad_phase: str | None = None  # Newton's pipeline only: "explicit" (its default), "sap" or "nxn"

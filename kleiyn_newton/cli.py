@@ -1,0 +1,27 @@
+"""Command-line plumbing for train.py and play.py: bad input ends in one line on stderr and exit status 2."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+class UserError(Exception):
+    """Bad input from the user: reported as one line, exit status 2, no traceback."""
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def run_main(main) -> int:
+    """Run ``main()``; a user error (bad option, missing or damaged file, impossible configuration) becomes a
+    one-line message instead of a traceback."""
+    prog = sys.argv[0].rsplit("/", 1)[-1]
+    try:
+        return main()
+    except (UserError, ValueError, FileNotFoundError) as exc:
+        message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        print(f"{prog}: error: {message}", file=sys.stderr)
+        return 2

@@ -1,0 +1,297 @@
+"""Policy evaluation: rollouts of a trained policy under fixed conditions, the paper's metrics, plots, a USD
+recording and policy export. Used by play.py (and the analyses)."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from kleiyn_newton import terrain as T
+from kleiyn_newton.cli import UserError
+from kleiyn_newton.tasks import EnvConfig
+from kleiyn_newton.training import check_compatible, read_checkpoint
+
+# -- conditions -----------------------------------------------------------------------------------------------------
+
+
+def chimney_terrain(width: float, *, radius: float = 0.0, roughness: float | None = None, length: float | None = None,
+                    cache: Path) -> Path:
+    """A single evaluation chimney (default: sharp corners, the last training level's roughness) as USD."""
+    base = T.eval_cells()[0]
+    cell = dataclasses.replace(
+        base, width=width, radius=radius, roughness=base.roughness if roughness is None else roughness,
+        length=length or base.length)
+    from kleiyn_newton.assets.terrain import write_terrain_usd  # noqa: PLC0415
+
+    name = f"terrain_chimney_w{width:.3f}_r{radius:.3f}_rough{cell.roughness:.3f}_len{cell.length:.2f}.usdc"
+    path = cache / name
+    if not path.is_file():
+        try:
+            write_terrain_usd(T.chimney_row([cell], "eval_cell"), path)
+        except ValueError as exc:  # e.g. too narrow for the torso even folded
+            raise UserError(f"wall width {width} m: {exc}") from exc
+    return path
+
+
+def eval_config(train_cfg: EnvConfig, *, num_envs: int, duration: float, terrain: str, commands: dict,
+                disturbances: bool = False) -> EnvConfig:
+    """The training configuration turned into an evaluation: fixed terrain and commands, no curriculum moves, no
+    pushes or external wrench (unless ``disturbances``); friction, masses and sensor noise as in training."""
+    cfg = copy.deepcopy(train_cfg)
+    cfg.num_envs = num_envs
+    cfg.episode_length_s = duration
+    cfg.terrain = terrain
+    cfg.fixed_radius = None
+    cfg.commands = commands
+    cfg.command_resample_s = duration + 1.0  # never resampled within the episode
+    cfg.curriculum = dataclasses.replace(cfg.curriculum, mode="fixed", start_level=0)
+    if not disturbances:
+        cfg.randomization = dataclasses.replace(
+            cfg.randomization, push_velocity=(0.0, 0.0), external_force=0.0, external_torque=0.0)
+    return cfg
+
+
+def set_commands(env, values: np.ndarray) -> None:
+    """Per-world commands (worlds x commands), and the observations that carry them."""
+    cmd = env.buf.command.numpy()
+    cmd[:, : values.shape[1]] = values
+    env.buf.command.assign(cmd)
+    env._observations()
+
+
+def load_policy(path: Path, env, train_cfg: dict):
+    """The deterministic actor of a checkpoint, checked against the environment's observation sizes."""
+    from kleiyn_newton.training import Runner  # noqa: PLC0415
+
+    data = read_checkpoint(path)
+    check_compatible(data, env, path)
+    runner = Runner(env, train_cfg, None, env.device, meta={})
+    runner.alg.load(data, None, True)
+    return runner, runner.get_inference_policy(env.device)
+
+
+# -- rollouts -------------------------------------------------------------------------------------------------------
+
+
+def rollout(env, policy, steps: int, recorder=None) -> dict[str, np.ndarray]:
+    """Run every world for ``steps`` control steps; returns (steps x worlds) traces and each world's first episode
+    outcome. Only a world's first episode counts: after its first reset its later steps are masked out."""
+    n = env.num_envs
+    b = env.buf
+    z, vz, vx, vy, wz, track = (np.zeros((steps, n)) for _ in range(6))
+    alive = np.ones((steps, n), dtype=bool)
+    ended = np.full(n, -1)
+    fell, success = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+    z0 = b.base_pos.numpy()[:, 2].copy()
+    obs = env.get_observations()
+    tracking_term = "tracking_velocity" if "tracking_velocity" in env.terms else None
+    with torch.inference_mode():
+        for t in range(steps):
+            obs, _, done, _ = env.step(policy(obs))
+            # Post-physics, pre-reset values of this step: the reward kernel's raw terms and the episode flags.
+            if tracking_term:
+                track[t] = env.term_view(tracking_term).cpu().numpy()
+            f, s, d = b.fell.numpy().astype(bool), b.success.numpy().astype(bool), done.cpu().numpy() > 0
+            # State after the step; for a world that just reset it is its next episode's start, masked below.
+            pos, vel = b.base_pos.numpy(), b.base_vel.numpy()
+            lin = b.lin_vel_b.numpy()
+            z[t], vz[t], vx[t], vy[t], wz[t] = pos[:, 2], vel[:, 2], lin[:, 0], lin[:, 1], b.ang_vel_b.numpy()[:, 2]
+            first_end = (ended < 0) & d
+            fell |= first_end & f
+            success |= first_end & s
+            alive[t] = ended < 0
+            ended[first_end] = t
+            if recorder is not None:
+                recorder(t)
+    # A world that ended at step t: its values at t are already the next episode's; keep the episode's last height.
+    for w in np.flatnonzero(ended >= 0):
+        alive[ended[w], w] = False
+    return {"z": z, "vz": vz, "vx": vx, "vy": vy, "wz": wz, "track": track, "alive": alive, "ended": ended,
+            "fell": fell, "success": success, "z0": z0, "dt": env.step_dt,
+            "success_height": getattr(env.cfg, "success_height", math.inf)}
+
+
+def climb_metrics(tr: dict, rows: np.ndarray) -> dict:
+    """The paper's climbing metrics over the worlds in ``rows``."""
+    dt, h = tr["dt"], tr["success_height"]
+    alive = tr["alive"][:, rows]
+    z = np.where(alive, tr["z"][:, rows], -np.inf)
+    success = tr["success"][rows]
+    t_end = (tr["ended"][rows] + 1) * dt
+    max_z = np.maximum(z.max(0), tr["z0"][rows])
+    max_z = np.where(success, np.maximum(max_z, h), max_z)
+    t_max = (np.argmax(z, axis=0) + 1) * dt
+    t_climb = np.where(success, t_end, t_max)
+    speed = (max_z - tr["z0"][rows]) / np.maximum(t_climb, dt)
+    track = np.where(alive, tr["track"][:, rows], np.nan)
+    return {
+        "episodes": int(len(rows)),
+        "success_rate": float(success.mean()),
+        "max_height_m": float(max_z.mean()),
+        "time_to_3m_s": float(t_end[success].mean()) if success.any() else None,
+        "mean_climb_speed_mps": float(speed.mean()),
+        "tracking_score": float(np.nanmean(track)) if np.isfinite(track).any() else None,
+        "falls": int(tr["fell"][rows].sum()),
+    }
+
+
+def walk_metrics(tr: dict, rows: np.ndarray, command: np.ndarray) -> dict:
+    alive = tr["alive"][:, rows]
+    ex = tr["vx"][:, rows] - command[rows, 0]
+    ey = tr["vy"][:, rows] - command[rows, 1]
+    ez = tr["wz"][:, rows] - command[rows, 2]
+    err = np.where(alive, np.sqrt(ex**2 + ey**2), np.nan)
+    yaw = np.where(alive, np.abs(ez), np.nan)
+    vx = np.where(alive, tr["vx"][:, rows], np.nan)
+    return {
+        "episodes": int(len(rows)),
+        "velocity_tracking_error_mps": float(np.nanmean(err)),
+        "yaw_rate_error_radps": float(np.nanmean(yaw)),
+        "mean_forward_speed_mps": float(np.nanmean(vx)),
+        "falls": int(tr["fell"][rows].sum()),
+        "fall_rate": float(tr["fell"][rows].mean()),
+    }
+
+
+# -- plots ----------------------------------------------------------------------------------------------------------
+
+
+def _band(ax, t, values, alive, label, color):
+    v = np.where(alive, values, np.nan)
+    with warnings.catch_warnings():  # all-NaN time steps (every episode over) give NaN, drawn as a gap
+        warnings.simplefilter("ignore", RuntimeWarning)
+        med = np.nanmedian(v, axis=1)
+        lo, hi = np.nanpercentile(v, 25, axis=1), np.nanpercentile(v, 75, axis=1)
+    ax.plot(t, med, color=color, label=label)
+    ax.fill_between(t, lo, hi, color=color, alpha=0.2, linewidth=0)
+
+
+def plot_climb(groups: list[tuple[str, dict, np.ndarray, float]], path: Path) -> Path:
+    """z(t) and v_z(t) (median and interquartile band over episodes) per condition, as the paper's figures."""
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    fig, (ax_z, ax_v) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
+    colors = plt.cm.viridis(np.linspace(0, 0.9, max(1, len(groups))))
+    for (label, tr, rows, vz_ref), color in zip(groups, colors):
+        t = (np.arange(tr["z"].shape[0]) + 1) * tr["dt"]
+        alive = tr["alive"][:, rows]
+        _band(ax_z, t, tr["z"][:, rows], alive, label, color)
+        _band(ax_v, t, tr["vz"][:, rows], alive, label, color)
+        ax_v.axhline(vz_ref, color=color, linestyle=":", linewidth=1)
+    ax_z.axhline(3.0, color="k", linestyle="--", linewidth=0.8)
+    ax_z.set_ylabel("waist height z [m]")
+    ax_v.set_ylabel("vertical velocity v_z [m/s]")
+    ax_v.set_xlabel("time [s]")
+    ax_z.legend(fontsize=8, loc="upper left")
+    ax_z.grid(alpha=0.3)
+    ax_v.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_walk(groups: list[tuple[str, dict, np.ndarray, np.ndarray]], path: Path) -> Path:
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    colors = plt.cm.viridis(np.linspace(0, 0.9, max(1, len(groups))))
+    for (label, tr, rows, command), color in zip(groups, colors):
+        t = (np.arange(tr["vx"].shape[0]) + 1) * tr["dt"]
+        _band(ax, t, tr["vx"][:, rows], tr["alive"][:, rows], f"actual, {label}", color)
+        ax.axhline(command[rows[0], 0], color=color, linestyle=":", linewidth=1.2, label=f"commanded, {label}")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("forward velocity v_x [m/s]")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+# -- recording and export -------------------------------------------------------------------------------------------
+
+
+class UsdRecorder:
+    """A USD animation of an environment's worlds (Newton's ViewerUSD: any USD viewer opens it)."""
+
+    def __init__(self, env, path: Path):
+        from newton.viewer import ViewerUSD  # noqa: PLC0415
+
+        self.env = env
+        self.viewer = ViewerUSD(output_path=str(path), fps=round(1.0 / env.step_dt), num_frames=None)
+        self.viewer.set_model(env.world.model)
+        self.path = path
+
+    def __call__(self, t: int):
+        self.viewer.begin_frame((t + 1) * self.env.step_dt)
+        self.viewer.log_state(self.env.world.state_0)
+        self.viewer.end_frame()
+
+    def close(self) -> Path:
+        self.viewer.close()
+        return self.path
+
+
+def record_video(env, policy, steps: int, path: Path) -> Path | None:
+    """An MP4 through Newton's OpenGL viewer, headless (needs pyglet, imageio with ffmpeg, and an EGL driver, as on
+    the GPU machine); returns None, with the reason printed, where that is not available."""
+    try:
+        import imageio.v2 as imageio  # noqa: PLC0415
+        import pyglet  # noqa: PLC0415
+
+        pyglet.options["headless"] = True
+        from newton.viewer import ViewerGL  # noqa: PLC0415
+
+        viewer = ViewerGL(width=960, height=540, headless=True)
+    except Exception as exc:  # noqa: BLE001  (no GL stack here: skip the video, keep everything else)
+        print(f"no video: headless OpenGL rendering is not available here ({type(exc).__name__}: {exc})")
+        return None
+    viewer.set_model(env.world.model)
+    obs = env.get_observations()
+    writer = imageio.get_writer(str(path), fps=round(1.0 / env.step_dt))
+    with torch.inference_mode():
+        for t in range(steps):
+            obs, *_ = env.step(policy(obs))
+            viewer.begin_frame((t + 1) * env.step_dt)
+            viewer.log_state(env.world.state_0)
+            viewer.end_frame()
+            writer.append_data(viewer.get_frame().numpy())
+    writer.close()
+    viewer.close()
+    return path
+
+
+def export_policy(runner, kind: str, path: Path) -> Path:
+    """The actor with its observation normaliser, deterministic: ``onnx`` (one file, dynamic batch dimension,
+    input "obs", output "actions") or ``jit`` (TorchScript)."""
+    policy = runner.alg.get_policy()
+    if kind == "jit":
+        model = policy.as_jit().to("cpu").eval()
+        torch.jit.script(model).save(str(path))
+        return path
+    model = policy.as_onnx(verbose=False).to("cpu").eval()
+    torch.onnx.export(
+        model, model.get_dummy_inputs(), str(path), export_params=True, opset_version=18, dynamo=False,
+        input_names=["obs"], output_names=["actions"], dynamic_axes={"obs": {0: "batch"}, "actions": {0: "batch"}},
+    )
+    return path
+
+
+def write_json(path: Path, data) -> Path:
+    path.write_text(json.dumps(data, indent=2))
+    return path

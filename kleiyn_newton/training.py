@@ -1,0 +1,332 @@
+"""Training plumbing shared by train.py and play.py: the rsl-rl configuration, config files and overrides, run
+directories, checkpoints (atomic, resumable, self-describing) and a runner with a one-line console log."""
+
+from __future__ import annotations
+
+import ast
+import contextlib
+import copy
+import dataclasses
+import io
+import json
+import os
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+from rsl_rl.runners import OnPolicyRunner
+
+from kleiyn_newton.cli import UserError
+from kleiyn_newton.tasks import TASKS, EnvConfig
+from kleiyn_newton.tasks.config import ControlConfig, CurriculumConfig, NoiseConfig, RandomizationConfig
+from kleiyn_newton.world import SimConfig
+
+CONFIG_FILE = "config.json"
+
+
+def default_train_cfg(task: str) -> dict:
+    """rsl-rl 5.5.1 OnPolicyRunner configuration: PPO with separate actor and critic MLPs (512-256-128, ELU),
+    empirical observation normalisation per model, adaptive learning rate. The actor reads the proprioceptive
+    ``policy`` group only; the critic reads it plus the privileged ``critic`` group (asymmetric actor-critic)."""
+    return {
+        "num_steps_per_env": 24,
+        "save_interval": 100,
+        "max_iterations": 1500,
+        "obs_groups": {"actor": ["policy"], "critic": ["policy", "critic"]},
+        "run_name": task,
+        "logger": "tensorboard",
+        "check_for_nan": True,
+        "algorithm": {
+            "class_name": "PPO",
+            "optimizer": "adam",
+            "learning_rate": 1.0e-3,
+            "schedule": "adaptive",
+            "desired_kl": 0.01,
+            "num_learning_epochs": 5,
+            "num_mini_batches": 4,
+            "clip_param": 0.2,
+            "gamma": 0.99,
+            "lam": 0.95,
+            "value_loss_coef": 1.0,
+            "use_clipped_value_loss": True,
+            "entropy_coef": 0.01,
+            "max_grad_norm": 1.0,
+        },
+        "actor": {
+            "class_name": "MLPModel",
+            "hidden_dims": [512, 256, 128],
+            "activation": "elu",
+            "obs_normalization": True,
+            "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 1.0, "std_type": "scalar"},
+        },
+        "critic": {
+            "class_name": "MLPModel",
+            "hidden_dims": [512, 256, 128],
+            "activation": "elu",
+            "obs_normalization": True,
+        },
+    }
+
+
+# -- configs as files -------------------------------------------------------------------------------------------
+
+
+def env_config_to_dict(cfg: EnvConfig) -> dict:
+    return dataclasses.asdict(cfg)
+
+
+_NESTED = {"control": ControlConfig, "randomization": RandomizationConfig, "noise": NoiseConfig,
+           "curriculum": CurriculumConfig, "sim": SimConfig}
+
+
+def _tuples(value):
+    return tuple(value) if isinstance(value, list) else value
+
+
+def env_config_from_dict(data: dict) -> EnvConfig:
+    """Rebuild a task's config tree from its JSON form (lists back to tuples where the dataclass has tuples)."""
+    data = dict(data)
+    task = data.get("task")
+    if task not in TASKS:
+        raise UserError(f"config names unknown task {task!r}")
+    cls = TASKS[task]
+    names = {f.name for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for key, value in data.items():
+        if key not in names:
+            raise UserError(f"config has unknown field {key!r} for task {task!r}")
+        if key in _NESTED:
+            sub = _NESTED[key]
+            sub_names = {f.name for f in dataclasses.fields(sub)}
+            unknown = set(value) - sub_names
+            if unknown:
+                raise UserError(f"config has unknown field(s) {sorted(unknown)} in {key!r}")
+            value = sub(**{k: _tuples(v) for k, v in value.items()})
+        elif key == "commands":
+            value = {k: tuple(v) for k, v in value.items()}
+        kwargs[key] = value
+    return cls(**kwargs)
+
+
+def parse_value(text: str) -> Any:
+    """A command-line value: a Python literal (number, bool, None, list, tuple, dict) or else the string itself."""
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        lowered = text.lower()
+        if lowered in ("true", "false"):
+            return lowered == "true"
+        if lowered in ("none", "null"):
+            return None
+        return text
+
+
+def apply_overrides(env_cfg: EnvConfig, train_cfg: dict, overrides: list[str]) -> None:
+    """Apply ``env.a.b=value`` / ``train.a.b=value`` overrides in place; any field of either tree."""
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        if not sep:
+            raise UserError(f"bad override {item!r}: expected KEY=VALUE, e.g. env.curriculum.mode=schedule")
+        root, _, path = key.partition(".")
+        if root not in ("env", "train") or not path:
+            raise UserError(f"bad override {item!r}: KEY starts with env. or train.")
+        parts = path.split(".")
+        node: Any = env_cfg if root == "env" else train_cfg
+        for part in parts[:-1]:
+            node = _child(node, part, item)
+        _set(node, parts[-1], parse_value(text), item)
+
+
+def _child(node, name, item):
+    if isinstance(node, dict):
+        if name not in node:
+            raise UserError(f"bad override {item!r}: no field {name!r}")
+        return node[name]
+    if not dataclasses.is_dataclass(node) or name not in {f.name for f in dataclasses.fields(node)}:
+        raise UserError(f"bad override {item!r}: no field {name!r}")
+    return getattr(node, name)
+
+
+def _set(node, name, value, item):
+    if isinstance(node, dict):
+        if name not in node and not _open_dict(node):
+            raise UserError(f"bad override {item!r}: no field {name!r}")
+        node[name] = value
+        return
+    fields = {f.name: f for f in dataclasses.fields(node)} if dataclasses.is_dataclass(node) else {}
+    if name not in fields:
+        raise UserError(f"bad override {item!r}: no field {name!r}")
+    current = getattr(node, name)
+    if dataclasses.is_dataclass(current):
+        raise UserError(f"bad override {item!r}: {name!r} is a group; set one of its fields")
+    if isinstance(current, tuple) and isinstance(value, list):
+        value = tuple(value)
+    if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    setattr(node, name, value)
+
+
+def _open_dict(node: dict) -> bool:
+    """Reward weights and command ranges are maps whose keys may be added (the env validates the names)."""
+    return all(isinstance(v, (int, float)) for v in node.values()) or all(isinstance(v, tuple) for v in node.values())
+
+
+def save_config(run_dir: Path, env_cfg: EnvConfig, train_cfg: dict, extra: dict | None = None) -> Path:
+    path = run_dir / CONFIG_FILE
+    data = {"env": env_config_to_dict(env_cfg), "train": train_cfg, **(extra or {})}
+    atomic_write_text(path, json.dumps(data, indent=2, default=str))
+    return path
+
+
+def load_config(run_dir: Path) -> tuple[EnvConfig, dict]:
+    path = run_dir / CONFIG_FILE
+    if not path.is_file():
+        raise UserError(f"no {CONFIG_FILE} in {run_dir}: not a kleiyn-newton run directory")
+    try:
+        data = json.loads(path.read_text())
+        return env_config_from_dict(data["env"]), data["train"]
+    except (json.JSONDecodeError, KeyError, TypeError) as exc:
+        raise UserError(f"cannot read {path}: {exc}") from exc
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+# -- checkpoints ----------------------------------------------------------------------------------------------------
+
+
+def find_checkpoint(path: str | Path) -> Path:
+    """A checkpoint file, or the latest ``model_<iteration>.pt`` of a run directory."""
+    path = Path(path)
+    if path.is_dir():
+        found = sorted(path.glob("model_*.pt"), key=lambda p: _iteration(p))
+        if not found:
+            raise UserError(f"no checkpoint (model_*.pt) in {path}")
+        return found[-1]
+    if not path.is_file():
+        raise UserError(f"checkpoint not found: {path}")
+    return path
+
+
+def _iteration(path: Path) -> int:
+    try:
+        return int(path.stem.split("_")[-1])
+    except ValueError:
+        return -1
+
+
+def read_checkpoint(path: Path) -> dict:
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:  # torch raises many kinds (pickle, zip, EOF) for a damaged file
+        raise UserError(f"cannot read checkpoint {path}: {type(exc).__name__}: {exc}".splitlines()[0]) from exc
+    if not isinstance(data, dict) or "actor_state_dict" not in data:
+        raise UserError(f"{path} is not an rsl-rl checkpoint (no actor_state_dict)")
+    return data
+
+
+def checkpoint_obs_dims(data: dict) -> dict[str, int]:
+    """Input sizes of the actor and critic stored in a checkpoint (their normalisers' mean vectors)."""
+    dims = {}
+    for model in ("actor", "critic"):
+        state = data.get(f"{model}_state_dict", {})
+        means = [v for k, v in state.items() if k.endswith("obs_normalizer._mean") or k.endswith("_mean")]
+        first = [v for k, v in state.items() if k.endswith(".weight") and v.ndim == 2]
+        if means:
+            dims[model] = int(means[0].numel())
+        elif first:
+            dims[model] = int(first[0].shape[1])
+    return dims
+
+
+def check_compatible(data: dict, env, path: Path) -> None:
+    """The checkpoint's actor and critic must read observations of this environment's sizes."""
+    dims = checkpoint_obs_dims(data)
+    expected = {"actor": env.policy_layout["commands"].stop, "critic": env.policy_layout["commands"].stop + 58}
+    for model, size in dims.items():
+        if size != expected[model]:
+            raise UserError(
+                f"checkpoint {path} was trained on {model} observations of size {size}, but task "
+                f"{env.cfg.task!r} gives {expected[model]}: wrong task or robot variant?"
+            )
+
+
+class Runner(OnPolicyRunner):
+    """rsl-rl's OnPolicyRunner with atomic checkpoint writes, checkpoints that carry the run's configuration, and a
+    one-line console summary per iteration (``verbose`` keeps rsl-rl's full block)."""
+
+    def __init__(self, env, train_cfg: dict, log_dir: str | None, device: str, *, meta: dict, verbose: bool = False):
+        cfg = copy.deepcopy(train_cfg)
+        cfg.pop("max_iterations", None)
+        super().__init__(env, cfg, log_dir=log_dir, device=device)
+        self.meta = meta
+        self.verbose = verbose
+        self._wrap_logger()
+
+    def save(self, path: str, infos: dict | None = None) -> None:
+        saved = self.alg.save()
+        saved["iter"] = self.current_learning_iteration
+        saved["infos"] = {**(infos or {}), "kleiyn": self.meta}
+        tmp = f"{path}.tmp"
+        torch.save(saved, tmp)
+        os.replace(tmp, path)  # a crash mid-write never leaves a truncated checkpoint behind
+        self.logger.save_model(path, self.current_learning_iteration)
+
+    def load_checkpoint(self, path: Path) -> int:
+        """Actor, critic, normalisers, optimiser and iteration count; training resumes at the next iteration."""
+        data = read_checkpoint(path)
+        check_compatible(data, self.env, path)
+        self.alg.load(data, None, True)
+        self.current_learning_iteration = int(data.get("iter", 0)) + 1
+        return self.current_learning_iteration
+
+    def _wrap_logger(self):
+        logger = self.logger
+        original = logger.log
+        runner = self
+
+        def log(**kw):
+            summary = runner._summary(kw)
+            if runner.verbose:
+                original(**kw)
+            else:
+                with contextlib.redirect_stdout(io.StringIO()):
+                    original(**kw)
+            if logger.writer is not None:
+                print(summary, flush=True)
+
+        logger.log = log
+        self._t0 = time.time()
+
+    def _summary(self, kw: dict) -> str:
+        """Before rsl-rl clears its per-iteration buffers: iteration, throughput, reward and the task's metrics."""
+        lg = self.logger
+        it, total = kw["it"], kw["total_it"]
+        steps = self.cfg["num_steps_per_env"] * self.env.num_envs * lg.gpu_world_size
+        fps = steps / max(kw["collect_time"] + kw["learn_time"], 1e-9)
+        parts = [f"it {it + 1:>5}/{total}", f"{fps:>9,.0f} steps/s"]
+        if len(lg.rewbuffer) > 0:
+            parts.append(f"reward {statistics.mean(lg.rewbuffer):8.2f}")
+            parts.append(f"ep {statistics.mean(lg.lenbuffer) * self.env.step_dt:5.1f} s")
+        wanted = {"Episode/success": "success {:.2f}", "Curriculum/level": "level {:.2f}",
+                  "Episode/climb_speed": "climb {:.2f} m/s", "Episode/max_height": "height {:.2f} m",
+                  "Episode/distance": "dist {:.2f} m"}
+        if self.env.cfg.task == "walk":
+            wanted.pop("Episode/climb_speed")
+            wanted.pop("Episode/max_height")
+        else:
+            wanted.pop("Episode/distance")
+        for key, fmt in wanted.items():
+            vals = [float(e[key]) for e in lg.ep_extras if key in e]
+            if vals:
+                parts.append(fmt.format(sum(vals) / len(vals)))
+        done = it + 1 - kw["start_it"]
+        elapsed = time.time() - self._t0
+        eta = elapsed / max(done, 1) * (total - it - 1)
+        parts.append(f"ETA {time.strftime('%H:%M:%S', time.gmtime(eta))}")
+        return " | ".join(parts)

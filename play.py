@@ -1,0 +1,169 @@
+#!/usr/bin/env python3
+"""Evaluate a trained KLEIYN policy: ``python play.py --checkpoint logs/climb/RUN`` (a run directory picks its
+latest checkpoint).
+
+Climbing: one chimney per --wall-width (sharp corners, r = 0, the last training level's roughness), every --vz
+commanded in parallel, --num-envs episodes per condition, foot friction and masses randomised as in training (no
+pushes or external wrench unless --disturbances). Walking: flat ground, forward speed commands --vx.
+
+Writes into --out (default RUN/play/DATE_TIME): metrics.json (also --metrics-json PATH), plots (climb.png: z(t)
+and v_z(t); walk.png: commanded vs actual v_x), rollout.usda (a USD animation of one episode; any USD viewer
+opens it: usdview, Omniverse, Blender), and with --video rollout.mp4 (headless OpenGL: needs pyglet, imageio-ffmpeg
+and an EGL driver, present on the GPU machine, not on a plain CPU box: there the video is skipped with a note).
+--export onnx|jit writes the actor with its observation normaliser (policy.onnx: one file, dynamic batch).
+Task, robot variant and everything else come from the run's config.json unless given here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from kleiyn_newton.cli import ArgumentParser, UserError, run_main
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = ArgumentParser(prog="play.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--checkpoint", required=True, help="checkpoint file, or run directory (latest checkpoint)")
+    p.add_argument("--task", choices=["climb", "walk"], default=None, help="default: the run's task")
+    p.add_argument("--wall-width", type=float, nargs="+", default=None, metavar="W",
+                   help="climb: chimney widths [m] (default: 0.90)")
+    p.add_argument("--wall-length", type=float, default=None, help="climb: wall length [m] (default: 3.5)")
+    p.add_argument("--vz", type=float, nargs="+", default=None, help="climb: commanded v_z [m/s] (default: 0.5)")
+    p.add_argument("--vx", type=float, nargs="+", default=None, help="walk: commanded v_x [m/s] (default: 0.5 1.0)")
+    p.add_argument("--duration", type=float, default=None, help="seconds per episode (default: climb 10, walk 8)")
+    p.add_argument("--num-envs", type=int, default=16, help="episodes per condition (default: 16)")
+    p.add_argument("--device", default=None, help="cuda, cuda:N or cpu (default: cuda if available, else cpu)")
+    p.add_argument("--no-waist", action="store_true", default=None, help="default: the run's robot variant")
+    p.add_argument("--disturbances", action="store_true", help="keep training's pushes and external wrench")
+    p.add_argument("--seed", type=int, default=1, help="random seed of the evaluation (default: 1)")
+    p.add_argument("--out", default=None, help="output directory (default: RUN/play/DATE_TIME)")
+    p.add_argument("--metrics-json", default=None, metavar="PATH", help="also write the metrics to this file")
+    p.add_argument("--no-record", action="store_true", help="skip the USD recording")
+    p.add_argument("--video", action="store_true", help="also render rollout.mp4 (needs headless OpenGL)")
+    p.add_argument("--export", choices=["onnx", "jit"], default=None, help="export the actor")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.num_envs < 1:
+        raise UserError(f"--num-envs must be a positive number of episodes, got {args.num_envs}")
+    if args.duration is not None and args.duration <= 0:
+        raise UserError(f"--duration must be positive, got {args.duration}")
+    for w in args.wall_width or []:
+        if not 0.6 <= w <= 2.0:
+            raise UserError(f"--wall-width {w} m is outside what the chimney terrain supports (0.6 to 2.0 m)")
+    print("kleiyn-newton: loading Newton, Warp and rsl-rl ...", flush=True)
+    import numpy as np  # noqa: PLC0415
+    import torch  # noqa: PLC0415
+
+    from kleiyn_newton import evaluation as ev  # noqa: PLC0415
+    from kleiyn_newton import training as tr  # noqa: PLC0415
+    from kleiyn_newton.env import CACHE_DIR, KleiynEnv  # noqa: PLC0415
+
+    ckpt = tr.find_checkpoint(args.checkpoint)
+    tr.read_checkpoint(ckpt)  # a damaged file fails here, before any world is built
+    train_env, train_cfg = tr.load_config(ckpt.parent)
+    task = args.task or train_env.task
+    if task != train_env.task:
+        raise UserError(f"checkpoint {ckpt} is a {train_env.task!r} policy, not {task!r}")
+    if args.no_waist is not None:
+        train_env.waist = not args.no_waist
+    device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
+    out = Path(args.out) if args.out else ckpt.parent / "play" / time.strftime("%Y-%m-%d_%H-%M-%S")
+    if out.exists() and any(out.iterdir()):
+        raise UserError(f"output directory {out} is not empty: pick another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    duration = args.duration or (10.0 if task == "climb" else 8.0)
+    steps = round(duration / train_env.sim.control_dt)
+    results, groups = [], []
+    runner = record_cfg = None
+    if task == "climb":
+        widths, speeds = args.wall_width or [0.90], args.vz or [0.5]
+        conditions = [(w, speeds) for w in widths]
+    else:
+        speeds = args.vx or [0.5, 1.0]
+        conditions = [(None, speeds)]
+    for width, values in conditions:
+        n = args.num_envs * len(values)
+        if task == "climb":
+            terrain = str(ev.chimney_terrain(width, length=args.wall_length, cache=CACHE_DIR))
+            commands = {"v_z": (min(values), max(values))}
+        else:
+            terrain, commands = "flat", {"v_x": (min(values), max(values)), "v_y": (0.0, 0.0),
+                                         "omega_z": (0.0, 0.0)}
+        cfg = ev.eval_config(train_env, num_envs=n, duration=duration, terrain=terrain, commands=commands,
+                             disturbances=args.disturbances)
+        cfg.seed = args.seed
+        print(f"condition {'wall %.2f m' % width if width else 'flat ground'}: {n} worlds on {device} ...", flush=True)
+        env = KleiynEnv(cfg, device)
+        runner, policy = ev.load_policy(ckpt, env, train_cfg)
+        per_world = np.repeat(np.asarray(values, dtype=np.float32), args.num_envs)
+        cmd = per_world[:, None] if task == "climb" else np.c_[per_world, np.zeros((n, 2), dtype=np.float32)]
+        ev.set_commands(env, cmd)
+        trace = ev.rollout(env, policy, steps)
+        for k, v in enumerate(values):
+            rows = np.arange(k * args.num_envs, (k + 1) * args.num_envs)
+            if task == "climb":
+                metrics = ev.climb_metrics(trace, rows)
+                cond = {"task": task, "wall_width_m": width, "vz_ref_mps": v, "duration_s": duration}
+                groups.append((f"w {width:.2f} m, v_z {v:.2f} m/s", trace, rows, v))
+            else:
+                full_cmd = np.c_[per_world, np.zeros((n, 2))]
+                metrics = ev.walk_metrics(trace, rows, full_cmd)
+                cond = {"task": task, "vx_ref_mps": v, "duration_s": duration}
+                groups.append((f"v_x {v:.2f} m/s", trace, rows, full_cmd))
+            results.append({**cond, **metrics})
+        if record_cfg is None:
+            record_cfg = cfg
+    # -- outputs --
+    plot = ev.plot_climb(groups, out / "climb.png") if task == "climb" else ev.plot_walk(groups, out / "walk.png")
+    ev.write_json(out / "metrics.json", results)
+    if args.metrics_json:
+        ev.write_json(Path(args.metrics_json), results)
+    _print_table(results)
+    print(f"plots: {plot}")
+    print(f"metrics: {out / 'metrics.json'}")
+    if not args.no_record or args.video:
+        rec_cfg = dataclasses_replace(record_cfg, num_envs=1)
+        env = KleiynEnv(rec_cfg, device)
+        _, policy = ev.load_policy(ckpt, env, train_cfg)
+        first = conditions[0][1][0]
+        ev.set_commands(env, np.array([[first]] if task == "climb" else [[first, 0.0, 0.0]], dtype=np.float32))
+        if not args.no_record:
+            recorder = ev.UsdRecorder(env, out / "rollout.usda")
+            ev.rollout(env, policy, steps, recorder=recorder)
+            print(f"recording: {recorder.close()}")
+        if args.video:
+            path = ev.record_video(env, policy, steps, out / "rollout.mp4")
+            if path:
+                print(f"video: {path}")
+    if args.export:
+        path = ev.export_policy(runner, args.export, out / ("policy.onnx" if args.export == "onnx" else "policy.pt"))
+        print(f"exported: {path}")
+    return 0
+
+
+def dataclasses_replace(cfg, **kw):
+    import copy  # noqa: PLC0415
+
+    cfg = copy.deepcopy(cfg)
+    for k, v in kw.items():
+        setattr(cfg, k, v)
+    return cfg
+
+
+def _print_table(results: list[dict]) -> None:
+    keys = [k for k in results[0] if k not in ("task", "duration_s")]
+    fmt = lambda v: "-" if v is None else (f"{v:.3f}" if isinstance(v, float) else str(v))  # noqa: E731
+    widths = [max(len(k), *(len(fmt(r[k])) for r in results)) for k in keys]
+    print("  ".join(k.rjust(w) for k, w in zip(keys, widths)))
+    for r in results:
+        print("  ".join(fmt(r[k]).rjust(w) for k, w in zip(keys, widths)))
+
+
+if __name__ == "__main__":
+    sys.exit(run_main(main))
