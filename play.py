@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-from kleiyn_newton.cli import ArgumentParser, UserError, run_main
+from kleiyn_newton.cli import ArgumentParser, UserError, init_warp, run_main
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -57,6 +57,7 @@ def main(argv: list[str] | None = None) -> int:
         if not 0.6 <= w <= 2.0:
             raise UserError(f"--wall-width {w} m is outside what the chimney terrain supports (0.6 to 2.0 m)")
     print("kleiyn-newton: loading Newton, Warp and rsl-rl ...", flush=True)
+    init_warp()
     import numpy as np  # noqa: PLC0415
     import torch  # noqa: PLC0415
 

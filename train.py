@@ -18,7 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-from kleiyn_newton.cli import ArgumentParser, UserError, run_main
+from kleiyn_newton.cli import ArgumentParser, UserError, init_warp, run_main
 
 CPU_DEFAULT_ENVS = 16
 GPU_DEFAULT_ENVS = 4096
@@ -54,6 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.max_iterations is not None and args.max_iterations < 1:
         raise UserError(f"--max-iterations must be positive, got {args.max_iterations}")
     print("kleiyn-newton: loading Newton, Warp and rsl-rl ...", flush=True)  # heavy imports only now
+    init_warp()
     import torch  # noqa: PLC0415
 
     from kleiyn_newton import training as tr  # noqa: PLC0415

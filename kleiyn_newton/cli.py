@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 
@@ -25,3 +26,20 @@ def run_main(main) -> int:
         message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         print(f"{prog}: error: {message}", file=sys.stderr)
         return 2
+
+
+def init_warp() -> None:
+    """Initialise Warp quietly: no banner or per-module load lines, and no native "could not load the CUDA driver"
+    warning on machines without a GPU (``resolve_device`` falls back to the CPU and says so)."""
+    import warp as wp  # noqa: PLC0415
+
+    wp.config.log_level = wp.LOG_WARNING
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            wp.init()
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)

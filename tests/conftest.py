@@ -12,7 +12,7 @@ import warp as wp
 
 sys.path.insert(0, str(Path(__file__).parent))  # the numpy references beside the tests
 
-wp.config.quiet = True
+wp.config.log_level = wp.LOG_WARNING  # no banner, no per-module load lines
 DEVICE = "cpu"
 
 

@@ -1,0 +1,158 @@
+"""train.py and play.py end to end on the CPU (tiny runs), resume, export, and one-line errors on bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+import play  # noqa: E402
+import train  # noqa: E402
+
+
+def _scalar_tags(run_dir: Path) -> set[str]:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    tags = set()
+    for events in run_dir.glob("events.out.tfevents.*"):
+        acc = EventAccumulator(str(events))
+        acc.Reload()
+        tags |= set(acc.Tags()["scalars"])
+    return tags
+
+
+@pytest.fixture(scope="module", params=["climb", "walk"])
+def trained(request, tmp_path_factory):
+    """A 2-iteration run of 8 worlds, then resumed for 2 more."""
+    task = request.param
+    logdir = tmp_path_factory.mktemp(f"runs_{task}")
+    assert train.main(["--task", task, "--num-envs", "8", "--max-iterations", "2", "--device", "cpu",
+                       "--logdir", str(logdir), "--run-name", "r"]) == 0
+    run = logdir / task / "r"
+    first = sorted(run.glob("model_*.pt"))
+    assert train.main(["--resume", str(run), "--max-iterations", "2", "--device", "cpu"]) == 0
+    return task, run, first
+
+
+def test_train_writes_checkpoints_config_and_events(trained):
+    task, run, first = trained
+    assert [p.name for p in first] == ["model_0.pt", "model_1.pt"]
+    cfg = json.loads((run / "config.json").read_text())
+    assert cfg["env"]["task"] == task and cfg["env"]["num_envs"] == 8
+    assert cfg["train"]["actor"]["hidden_dims"] == [512, 256, 128]
+    tags = _scalar_tags(run)
+    assert {"Perf/total_fps", "Loss/learning_rate", "Curriculum/level", "Episode/success"} <= tags
+    assert any(t.startswith("Episode_Reward/") for t in tags)
+    assert not list(run.glob("*.tmp"))  # atomic writes leave nothing half-written
+
+
+def test_resume_advances_the_iteration_count(trained):
+    _, run, first = trained
+    ckpts = sorted(run.glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1]))
+    assert ckpts[-1].name == "model_3.pt"  # iterations 2 and 3 after 0 and 1
+    resumed = torch.load(ckpts[-1], weights_only=False)
+    assert resumed["iter"] == 3 and "optimizer_state_dict" in resumed
+    original = torch.load(first[-1], weights_only=False)
+    assert resumed["infos"]["kleiyn"]["task"] == original["infos"]["kleiyn"]["task"]
+    # The normaliser kept learning from where it was (its sample count only grows).
+    count = lambda d: float(d["actor_state_dict"]["obs_normalizer.count"])  # noqa: E731
+    assert count(resumed) > count(original)
+
+
+def test_play_writes_metrics_plots_recording_and_a_matching_export(trained, tmp_path):
+    task, run, _ = trained
+    out = tmp_path / "play"
+    argv = ["--checkpoint", str(run), "--num-envs", "2", "--duration", "0.4", "--device", "cpu",
+            "--out", str(out), "--metrics-json", str(tmp_path / "m.json"), "--export", "onnx"]
+    if task == "climb":
+        argv += ["--wall-width", "0.9", "--vz", "0.3", "0.5"]
+    else:
+        argv += ["--vx", "0.5"]
+    assert play.main(argv) == 0
+    metrics = json.loads((tmp_path / "m.json").read_text())
+    if task == "climb":
+        assert [m["vz_ref_mps"] for m in metrics] == [0.3, 0.5]
+        for key in ("max_height_m", "time_to_3m_s", "mean_climb_speed_mps", "tracking_score", "success_rate",
+                    "falls"):
+            assert key in metrics[0]
+        assert (out / "climb.png").stat().st_size > 10_000
+    else:
+        assert "velocity_tracking_error_mps" in metrics[0]
+        assert (out / "walk.png").stat().st_size > 10_000
+    usd = out / "rollout.usda"
+    assert usd.is_file()
+    from pxr import Usd
+
+    stage = Usd.Stage.Open(str(usd))
+    assert stage.GetEndTimeCode() > stage.GetStartTimeCode()  # animated
+    # The ONNX actor (one file, any batch size) gives the torch actor's actions.
+    onnx_path = out / "policy.onnx"
+    assert [p.name for p in out.iterdir() if p.name.startswith("policy")] == ["policy.onnx"]
+    ort = pytest.importorskip("onnxruntime")
+    from kleiyn_newton import evaluation as ev
+    from kleiyn_newton import training as tr
+    from kleiyn_newton.env import KleiynEnv
+
+    env_cfg, train_cfg = tr.load_config(run)
+    env_cfg.num_envs = 3
+    env = KleiynEnv(env_cfg, "cpu")
+    runner, policy = ev.load_policy(tr.find_checkpoint(run), env, train_cfg)
+    obs = env.get_observations()
+    obs["policy"] = obs["policy"] + torch.randn_like(obs["policy"])
+    with torch.inference_mode():
+        expected = policy(obs).numpy()
+    session = ort.InferenceSession(str(onnx_path))
+    got = session.run(["actions"], {"obs": obs["policy"].numpy().astype(np.float32)})[0]
+    np.testing.assert_allclose(got, expected, atol=1e-5, rtol=1e-5)
+
+
+def _cli(script: str, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(REPO / script), *args], cwd=REPO, capture_output=True, text=True,
+                          timeout=600)
+
+
+def _one_line_error(proc: subprocess.CompletedProcess, pattern: str):
+    assert proc.returncode != 0
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert "Traceback" not in proc.stderr and pattern in lines[0], lines
+
+
+def test_bad_input_gets_one_line_errors(trained, tmp_path):
+    task, run, _ = trained
+    _one_line_error(_cli("train.py", "--task", "swim"), "invalid choice")
+    _one_line_error(_cli("train.py", "--num-envs", "0"), "--num-envs")
+    _one_line_error(_cli("train.py", "--num-envs", "-3"), "--num-envs")
+    _one_line_error(_cli("play.py", "--checkpoint", str(tmp_path / "nope.pt")), "not found")
+    broken = tmp_path / "broken" / "model_5.pt"
+    broken.parent.mkdir()
+    broken.write_bytes(b"this is not a checkpoint")
+    (broken.parent / "config.json").write_text((run / "config.json").read_text())
+    _one_line_error(_cli("play.py", "--checkpoint", str(broken)), "cannot read checkpoint")
+    _one_line_error(_cli("play.py", "--checkpoint", str(run), "--wall-width", "0.3"), "wall-width")
+    _one_line_error(_cli("play.py", "--checkpoint", str(run), "--num-envs", "0"), "--num-envs")
+    _one_line_error(_cli("train.py", "--resume", str(tmp_path / "missing")), "not found")
+    if task == "walk":
+        # A walking policy (35 actor inputs) cannot drive the climbing task (33): refused before any rollout.
+        other = tmp_path / "mismatch"
+        other.mkdir()
+        (other / "model_1.pt").write_bytes((run / "model_1.pt").read_bytes())
+        cfg = json.loads((run / "config.json").read_text())
+        climb = json.loads(json.dumps(cfg))
+        from kleiyn_newton.tasks import make_config
+        from kleiyn_newton.training import env_config_to_dict
+
+        climb["env"] = env_config_to_dict(make_config("climb", num_envs=2))
+        (other / "config.json").write_text(json.dumps(climb))
+        _one_line_error(_cli("play.py", "--checkpoint", str(other), "--num-envs", "1", "--duration", "0.1",
+                             "--device", "cpu", "--out", str(tmp_path / "o")), "observations of size 35")
+    # An existing run directory is never overwritten.
+    _one_line_error(_cli("train.py", "--task", task, "--logdir", str(run.parent.parent), "--run-name", "r"), "exists")
