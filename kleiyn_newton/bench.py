@@ -173,6 +173,58 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
     }
 
 
+def bench_train(task: str, num_worlds: int, device: str | None, iterations: int, warmup: int) -> dict:
+    """train.py's PPO iteration (rsl-rl runner, default config): rollout collection and the update, timed
+    separately with device synchronisation, as samples (control steps x worlds) per second."""
+    import torch  # noqa: PLC0415
+
+    from kleiyn_newton.env import KleiynEnv  # noqa: PLC0415
+    from kleiyn_newton.tasks import make_config  # noqa: PLC0415
+    from kleiyn_newton.training import Runner, default_train_cfg  # noqa: PLC0415
+    from kleiyn_newton.world import resolve_device  # noqa: PLC0415
+
+    dev = resolve_device(device)
+    env = KleiynEnv(make_config(task, num_envs=num_worlds), str(dev))
+    cfg = default_train_cfg(task)
+    runner = Runner(env, cfg, None, env.device, meta={})
+    alg, steps = runner.alg, cfg["num_steps_per_env"]
+    obs = env.get_observations()
+    alg.train_mode()
+    collect, learn = [], []
+    for it in range(warmup + iterations):
+        wp.synchronize_device(dev)
+        t0 = time.perf_counter()
+        with torch.inference_mode():
+            for _ in range(steps):
+                actions = alg.act(obs)
+                obs, rewards, dones, extras = env.step(actions)
+                alg.process_env_step(obs, rewards, dones, extras)
+            alg.compute_returns(obs)
+        wp.synchronize_device(dev)
+        t1 = time.perf_counter()
+        alg.update()
+        wp.synchronize_device(dev)
+        t2 = time.perf_counter()
+        if it >= warmup:
+            collect.append(t1 - t0)
+            learn.append(t2 - t1)
+    per_it = [c + u for c, u in zip(collect, learn)]
+    c, u = statistics.median(collect), statistics.median(learn)
+    return {
+        "scenario": "train",
+        "task": task,
+        "worlds": num_worlds,
+        "samples_per_iteration": steps * num_worlds,
+        "samples_per_s": statistics.median(steps * num_worlds / t for t in per_it),
+        "samples_per_s_min": min(steps * num_worlds / t for t in per_it),
+        "samples_per_s_max": max(steps * num_worlds / t for t in per_it),
+        "collection_s": c,
+        "update_s": u,
+        "collection_share": c / (c + u),
+        "device": device_name(dev),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m kleiyn_newton.bench", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -183,14 +235,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--warmup", type=int, default=20, help="untimed control steps first (default: 20)")
     p.add_argument("--sim", nargs="*", default=[], metavar="KEY=VALUE",
                    help="SimConfig overrides, e.g. --sim cone=pyramidal impratio=1 iterations=10")
-    p.add_argument("--scenario", choices=["stand", "env"], default="stand",
+    p.add_argument("--scenario", choices=["stand", "env", "train"], default="stand",
                    help="stand: raw physics of the standing robot; env: the full environment step with random "
-                        "actions next to raw physics of the same scene (default: stand)")
+                        "actions next to raw physics of the same scene; train: PPO iterations of train.py, "
+                        "collection and update (default: stand)")
+    p.add_argument("--iterations", type=int, default=5, help="train scenario: timed PPO iterations (default: 5)")
     p.add_argument("--task", nargs="+", default=["climb", "walk"], help="env scenario: tasks (default: climb walk)")
     p.add_argument("--terrain", nargs="+", default=["flat"],
                    help="stand scenario: flat, climb_grid, climb_eval, walk_grid or a terrain USD path")
     p.add_argument("--json", type=Path, default=None, help="also write the results to this JSON file")
     args = p.parse_args(argv)
+    from kleiyn_newton.cli import init_warp  # noqa: PLC0415
+
+    init_warp()
     if min(args.worlds) < 1 or args.steps < 1 or args.repeats < 1:
         p.error("--worlds, --steps and --repeats must be positive")
     from kleiyn_newton.world import SimConfig  # noqa: PLC0415
@@ -200,6 +257,16 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         p.error(str(exc))
     results = []
+    if args.scenario == "train":
+        print(f"{'task':6s} {'worlds':>7s} {'samples/s':>12s} {'collect s':>10s} {'update s':>9s} {'collect %':>9s}"
+              "  device", flush=True)
+        for task in args.task:
+            for n in args.worlds:
+                r = bench_train(task, n, args.device, args.iterations, max(1, args.warmup // 10))
+                results.append(r)
+                print(f"{task:6s} {n:7d} {r['samples_per_s']:12,.0f} {r['collection_s']:10.3f} {r['update_s']:9.3f} "
+                      f"{100 * r['collection_share']:8.1f}%  {r['device']}", flush=True)
+        return _write(results, args.json)
     if args.scenario == "env":
         print(f"{'task':6s} {'worlds':>7s} {'env-steps/s':>12s} {'raw physics':>12s} {'overhead':>9s} "
               f"{'MiB/world':>9s}  device", flush=True)

@@ -1,0 +1,37 @@
+"""The throughput harness at a tiny size on the CPU, so that it cannot rot (real numbers come from the GPU)."""
+
+from __future__ import annotations
+
+import json
+
+from kleiyn_newton import bench
+
+
+def test_bench_scenarios_write_their_tables(tmp_path):
+    out = tmp_path / "stand.json"
+    assert bench.main(["--worlds", "2", "--steps", "2", "--repeats", "2", "--warmup", "1", "--device", "cpu",
+                       "--json", str(out)]) == 0
+    stand = json.loads(out.read_text())
+    assert stand[0]["scenario"] == "stand" and stand[0]["env_steps_per_s"] > 0 and stand[0]["graph"]
+    assert stand[0]["env_steps_per_s_min"] <= stand[0]["env_steps_per_s"] <= stand[0]["env_steps_per_s_max"]
+
+    out = tmp_path / "env.json"
+    assert bench.main(["--scenario", "env", "--task", "walk", "--worlds", "2", "--steps", "2", "--repeats", "1",
+                       "--warmup", "1", "--device", "cpu", "--json", str(out)]) == 0
+    env = json.loads(out.read_text())[0]
+    assert env["env_steps_per_s"] > 0 and env["raw_physics_steps_per_s"] > 0
+    assert env["kernel_overhead"] == 1 - env["env_steps_per_s"] / env["raw_physics_steps_per_s"]
+
+    out = tmp_path / "train.json"
+    assert bench.main(["--scenario", "train", "--task", "walk", "--worlds", "2", "--iterations", "1", "--warmup",
+                       "1", "--device", "cpu", "--json", str(out)]) == 0
+    tr = json.loads(out.read_text())[0]
+    assert tr["samples_per_iteration"] == 48 and tr["samples_per_s"] > 0 and 0 < tr["collection_share"] < 1
+
+
+def test_bench_rejects_bad_overrides(capsys):
+    import pytest
+
+    with pytest.raises(SystemExit):
+        bench.main(["--sim", "warp_speed=9"])
+    assert "bad override" in capsys.readouterr().err
