@@ -355,49 +355,17 @@ def _leg(leg: str, body: str, hip_default: float, knee_default: float) -> tuple[
     hip_range = FRONT_HIP_RANGE if front else (-FRONT_HIP_RANGE[1], -FRONT_HIP_RANGE[0])
     knee_range = FRONT_KNEE_RANGE if front else (-FRONT_KNEE_RANGE[1], -FRONT_KNEE_RANGE[0])
     hip_q, knee_q = (hip_default, knee_default) if front else (-hip_default, -knee_default)
-    motor_joint = dict(motor=AK70_10)
+    chain = (  # kind, parent, child, origin in the parent frame, axis, range, default angle
+        ("collar", body, scapula.name, (sx * (HIP_X - COLLAR_TO_HIP[0]), sy * COLLAR_Y, 0.0), "X", COLLAR_RANGE, 0.0),
+        ("hip", scapula.name, thigh.name, _mirror(COLLAR_TO_HIP, sx, sy), "Y", hip_range, hip_q),
+        ("knee", thigh.name, calf.name, (0.0, sy * HIP_TO_KNEE_Y, -THIGH_LENGTH), "Y", knee_range, knee_q),
+    )
     joints = [
-        Joint(
-            f"{leg}_collar",
-            body,
-            scapula.name,
-            origin=(sx * (HIP_X - COLLAR_TO_HIP[0]), sy * COLLAR_Y, 0.0),
-            axis="X",
-            lower=COLLAR_RANGE[0],
-            upper=COLLAR_RANGE[1],
-            default=0.0,
-            kp=LEG_KP["collar"],
-            kd=LEG_KD["collar"],
-            **motor_joint,
-        ),
-        Joint(
-            f"{leg}_hip",
-            scapula.name,
-            thigh.name,
-            origin=_mirror(COLLAR_TO_HIP, sx, sy),
-            axis="Y",
-            lower=hip_range[0],
-            upper=hip_range[1],
-            default=hip_q,
-            kp=LEG_KP["hip"],
-            kd=LEG_KD["hip"],
-            **motor_joint,
-        ),
-        Joint(
-            f"{leg}_knee",
-            thigh.name,
-            calf.name,
-            origin=(0.0, sy * HIP_TO_KNEE_Y, -THIGH_LENGTH),
-            axis="Y",
-            lower=knee_range[0],
-            upper=knee_range[1],
-            default=knee_q,
-            kp=LEG_KP["knee"],
-            kd=LEG_KD["knee"],
-            **motor_joint,
-        ),
-        Joint(f"{leg}_foot_fixed", calf.name, foot.name, origin=(0.0, 0.0, -CALF_LENGTH)),
+        Joint(f"{leg}_{kind}", parent, child, origin=origin, axis=axis, lower=lo_hi[0], upper=lo_hi[1], default=q,
+              motor=AK70_10, kp=LEG_KP[kind], kd=LEG_KD[kind])
+        for kind, parent, child, origin, axis, lo_hi, q in chain
     ]
+    joints.append(Joint(f"{leg}_foot_fixed", calf.name, foot.name, origin=(0.0, 0.0, -CALF_LENGTH)))
     return [scapula, thigh, calf, foot], joints
 
 
