@@ -204,7 +204,7 @@ class KleiynEnv(VecEnv):
 
         with wp.ScopedDevice(w.device):
             self._setup_actuators()
-            self._setup_constants(cells)
+            self._setup_constants()
             self.policy_layout = policy_layout(len(self.command_names))
             num_policy = self.policy_layout["commands"].stop
             self.buf = _Buffers(n, self.num_actions, len(self.terms), num_policy, w.device)
@@ -236,7 +236,7 @@ class KleiynEnv(VecEnv):
         self.c_peak = arr([j.motor.peak_torque for j in joints])
         self.c_no_load = arr([j.motor.no_load_speed for j in joints])
 
-    def _setup_constants(self, cells):
+    def _setup_constants(self):
         cfg, t, idx = self.cfg, self.table, self.index
         arr = lambda values, dtype=float: wp.array(np.asarray(values), dtype=dtype)  # noqa: E731
         slots = [robot.SPEC.joint(name) for name in robot.JOINT_NAMES]

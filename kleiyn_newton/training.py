@@ -153,6 +153,8 @@ def _set(node, name, value, item):
     if isinstance(node, dict):
         if name not in node and not _open_dict(node):
             raise UserError(f"bad override {item!r}: no field {name!r}")
+        if isinstance(node.get(name), float) and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
         node[name] = value
         return
     fields = {f.name: f for f in dataclasses.fields(node)} if dataclasses.is_dataclass(node) else {}

@@ -35,7 +35,7 @@ def resolve_device(device: str | None = None) -> wp.context.Device:
         raise ValueError(f"unknown device {device!r} (available: {known})") from exc
 
 
-@dataclass(frozen=True)
+@dataclass
 class SimConfig:
     """Physics settings of one control step."""
 
@@ -185,10 +185,6 @@ class RobotIndex:
         return tuple(
             tuple(self.joint(f"{leg}_{kind}") for kind in spec_mod.LEG_JOINT_KINDS) for leg in spec_mod.LEGS
         )
-
-    def array(self, values, device, dtype=wp.int32) -> wp.array:
-        """A device array of index values, for kernel inputs."""
-        return wp.array(np.asarray(values), dtype=dtype, device=device)
 
 
 def solver_kwargs(sim: SimConfig) -> dict:

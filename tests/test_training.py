@@ -1,0 +1,49 @@
+"""Configuration plumbing of train.py: overrides of any field, JSON round trips, checkpoint discovery."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from kleiyn_newton import training as tr
+from kleiyn_newton.cli import UserError
+from kleiyn_newton.tasks import make_config
+
+
+def test_overrides_reach_any_field():
+    env, train = make_config("climb"), tr.default_train_cfg("climb")
+    tr.apply_overrides(env, train, [
+        "env.sim.iterations=30", "env.curriculum.mode=schedule", "env.rewards.tracking_velocity=2",
+        "env.randomization.foot_friction=(0.5,0.9)", "train.algorithm.learning_rate=3e-4",
+        "train.actor.hidden_dims=[256,128]", "env.noise.enabled=false", "env.fixed_radius=0.26",
+    ])
+    assert env.sim.iterations == 30 and env.curriculum.mode == "schedule"
+    assert env.rewards["tracking_velocity"] == 2.0 and isinstance(env.rewards["tracking_velocity"], float)
+    assert env.randomization.foot_friction == (0.5, 0.9) and env.noise.enabled is False
+    assert train["algorithm"]["learning_rate"] == 3e-4 and train["actor"]["hidden_dims"] == [256, 128]
+    assert env.fixed_radius == 0.26
+    for bad in ["env.nothing=1", "env.sim=3", "model.x=1", "env.sim.iterations", "train.algorithm.nope=1"]:
+        with pytest.raises(UserError):
+            tr.apply_overrides(env, train, [bad])
+
+
+@pytest.mark.parametrize("task", ["climb", "walk"])
+def test_config_round_trips_through_json(task, tmp_path):
+    env, train = make_config(task, num_envs=7), tr.default_train_cfg(task)
+    env.curriculum.promote_height = 1.7
+    tr.save_config(tmp_path, env, train)
+    back, train_back = tr.load_config(tmp_path)
+    assert back == env and type(back) is type(env) and train_back == train
+    assert dataclasses.asdict(back) == dataclasses.asdict(env)
+
+
+def test_find_checkpoint_picks_the_latest(tmp_path):
+    for it in (0, 5, 12, 100):
+        (tmp_path / f"model_{it}.pt").write_bytes(b"")
+    assert tr.find_checkpoint(tmp_path).name == "model_100.pt"
+    with pytest.raises(UserError, match="not found"):
+        tr.find_checkpoint(tmp_path / "missing.pt")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(UserError, match="no checkpoint"):
+        tr.find_checkpoint(tmp_path / "empty")
