@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-from kleiyn_newton.cli import ArgumentParser, UserError, init_warp, run_main
+from kleiyn_newton.cli import ArgumentParser, UserError, heartbeat, init_warp, run_main
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -100,7 +100,8 @@ def main(argv: list[str] | None = None) -> int:
                              disturbances=args.disturbances)
         cfg.seed = args.seed
         print(f"condition {'wall %.2f m' % width if width else 'flat ground'}: {n} worlds on {device} ...", flush=True)
-        env = KleiynEnv(cfg, device)
+        with heartbeat("building the environment"):
+            env = KleiynEnv(cfg, device)
         runner, policy = ev.load_policy(ckpt, env, train_cfg)
         per_world = np.repeat(np.asarray(values, dtype=np.float32), args.num_envs)
         cmd = per_world[:, None] if task == "climb" else np.c_[per_world, np.zeros((n, 2), dtype=np.float32)]

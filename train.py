@@ -18,7 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-from kleiyn_newton.cli import ArgumentParser, UserError, init_warp, run_main
+from kleiyn_newton.cli import ArgumentParser, UserError, heartbeat, init_warp, run_main
 
 CPU_DEFAULT_ENVS = 16
 GPU_DEFAULT_ENVS = 4096
@@ -108,7 +108,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"building {env_cfg.num_envs} {env_cfg.task} worlds on {device} (Warp compiles kernels on first use: "
           "the first run on a machine takes minutes) ...", flush=True)
     t0 = time.time()
-    env = KleiynEnv(env_cfg, device)
+    with heartbeat("building the environment"):
+        env = KleiynEnv(env_cfg, device)
     print(f"environment ready in {time.time() - t0:.0f} s: {env.num_envs} worlds, {env.num_actions} actions, "
           f"observations {env.policy_layout['commands'].stop} (actor) + 58 (critic)", flush=True)
     meta = {"task": env_cfg.task, "env": tr.env_config_to_dict(env_cfg), "train": train_cfg}

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
+import threading
+import time
 
 
 class UserError(Exception):
@@ -43,3 +46,22 @@ def init_warp() -> None:
     finally:
         os.dup2(saved, 2)
         os.close(saved)
+
+
+@contextlib.contextmanager
+def heartbeat(what: str, every: float = 20.0):
+    """Print a line every ``every`` seconds while a long step runs (building worlds compiles kernels on first use)."""
+    start = time.time()
+    stop = threading.Event()
+
+    def beat():
+        while not stop.wait(every):
+            print(f"  ... {what}: {time.time() - start:.0f} s (Warp compiles kernels on first use)", flush=True)
+
+    thread = threading.Thread(target=beat, daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join()

@@ -272,6 +272,12 @@ class World:
             self.model.joint_q.assign(spawn)
             self.model.joint_target_q.assign(spawn)  # PD-held in the spawn pose until told otherwise
             self.solver = SolverMuJoCo(self.model, **solver_kwargs(self.sim))
+            # The iteration caps are a speed choice: reaching them is no news worth a line per step (the kernels
+            # print it). Buffer overflows, which lose contacts or constraints, still warn.
+            from mujoco_warp import OverflowType  # noqa: PLC0415
+
+            opt = self.solver.mjw_model.opt
+            opt.warn_overflow = int(opt.warn_overflow) & ~int(OverflowType.ITERATIONS | OverflowType.LS_ITERATIONS)
             self.state_0 = self.model.state()
             self.state_1 = self.model.state()
             self.control = self.model.control()
