@@ -112,6 +112,9 @@ def test_play_writes_metrics_plots_recording_and_a_matching_export(trained, tmp_
     session = ort.InferenceSession(str(onnx_path))
     got = session.run(["actions"], {"obs": obs["policy"].numpy().astype(np.float32)})[0]
     np.testing.assert_allclose(got, expected, atol=1e-5, rtol=1e-5)
+    # TorchScript too.
+    jit = torch.jit.load(str(ev.export_policy(runner, "jit", tmp_path / "policy.pt")))
+    np.testing.assert_allclose(jit(obs["policy"]).detach().numpy(), expected, atol=1e-5, rtol=1e-5)
 
 
 def _cli(script: str, *args: str) -> subprocess.CompletedProcess:
