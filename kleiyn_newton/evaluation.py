@@ -175,11 +175,7 @@ def _band(ax, t, values, alive, label, color):
 
 def plot_climb(groups: list[tuple[str, dict, np.ndarray, float]], path: Path) -> Path:
     """z(t) and v_z(t) (median and interquartile band over episodes) per condition, as the paper's figures."""
-    import matplotlib  # noqa: PLC0415
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
+    plt = _pyplot()
     fig, (ax_z, ax_v) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
     colors = plt.cm.viridis(np.linspace(0, 0.9, max(1, len(groups))))
     for (label, tr, rows, vz_ref), color in zip(groups, colors):
@@ -195,18 +191,11 @@ def plot_climb(groups: list[tuple[str, dict, np.ndarray, float]], path: Path) ->
     ax_z.legend(fontsize=8, loc="upper left")
     ax_z.grid(alpha=0.3)
     ax_v.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_walk(groups: list[tuple[str, dict, np.ndarray, np.ndarray]], path: Path) -> Path:
-    import matplotlib  # noqa: PLC0415
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8, 4))
     colors = plt.cm.viridis(np.linspace(0, 0.9, max(1, len(groups))))
     for (label, tr, rows, command), color in zip(groups, colors):
@@ -217,9 +206,22 @@ def plot_walk(groups: list[tuple[str, dict, np.ndarray, np.ndarray]], path: Path
     ax.set_ylabel("forward velocity v_x [m/s]")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def _pyplot():
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")  # files only, no display needed
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    return plt
+
+
+def _save(fig, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _pyplot().close(fig)
     return path
 
 
