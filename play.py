@@ -17,6 +17,7 @@ Task, robot variant and everything else come from the run's config.json unless g
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -130,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"plots: {plot}")
     print(f"metrics: {out / 'metrics.json'}")
     if not args.no_record or args.video:
-        rec_cfg = dataclasses_replace(record_cfg, num_envs=1)
+        rec_cfg = dataclasses.replace(record_cfg, num_envs=1)
         env = KleiynEnv(rec_cfg, device)
         _, policy = ev.load_policy(ckpt, env, train_cfg)
         first = conditions[0][1][0]
@@ -147,15 +148,6 @@ def main(argv: list[str] | None = None) -> int:
         path = ev.export_policy(runner, args.export, out / ("policy.onnx" if args.export == "onnx" else "policy.pt"))
         print(f"exported: {path}")
     return 0
-
-
-def dataclasses_replace(cfg, **kw):
-    import copy  # noqa: PLC0415
-
-    cfg = copy.deepcopy(cfg)
-    for k, v in kw.items():
-        setattr(cfg, k, v)
-    return cfg
 
 
 def _print_table(results: list[dict]) -> None:

@@ -68,7 +68,6 @@ def terrain_path(name: str) -> Path | None:
 
     if name == "flat":
         return None
-    committed = {"climb_grid": paths.CLIMB_GRID_USD, "climb_eval": paths.CLIMB_EVAL_USD, "walk_grid": paths.WALK_GRID_USD}
     if name == "climb_grid_boxes":  # temporary, issue 3's comparison
         from kleiyn_newton.bench_terrain_boxes import write_box_grid  # noqa: PLC0415
 
@@ -82,7 +81,7 @@ def terrain_path(name: str) -> Path | None:
         grid = terrain.chimney_grid()
         grid.meshes = [("all", trimesh.util.concatenate([m for _, m in grid.meshes]))]
         return write_terrain_usd(grid, Path("/tmp/kleiyn_climb_grid_merged.usdc"))
-    return committed.get(name, Path(name))
+    return paths.TERRAINS.get(name, Path(name))
 
 
 def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, warmup: int, sim=None,

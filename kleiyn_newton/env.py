@@ -87,8 +87,7 @@ def resolve_terrain(cfg: EnvConfig) -> Path | None:
         return path
     if cfg.terrain == "flat":
         return None
-    committed = {"climb_grid": paths.CLIMB_GRID_USD, "climb_eval": paths.CLIMB_EVAL_USD, "walk_grid": paths.WALK_GRID_USD}
-    path = committed.get(cfg.terrain, Path(cfg.terrain))
+    path = paths.TERRAINS.get(cfg.terrain, Path(cfg.terrain))
     if not path.is_file():
         raise FileNotFoundError(f"terrain {cfg.terrain!r}: no such committed terrain or file")
     return path
@@ -156,7 +155,6 @@ class _Buffers:
         self.policy = z(n, num_policy)
         self.critic = z(n, CRITIC_DIM)
         self.global_step = z(1, dtype=int)
-        self.push_count = z(1, dtype=int)
 
 
 class KleiynEnv(VecEnv):
@@ -193,6 +191,7 @@ class KleiynEnv(VecEnv):
         self.world = World(
             n, device, waist=cfg.waist, sim=cfg.sim, terrain=terrain, origins=t.origins[cells],
             folds=folds[cells], stances=t.params["spawn_foot_x"][cells], contact_forces=True,
+            actuator_torques=False,  # the env drives the joints itself (_setup_actuators) and knows their torques
         )
         w = self.world
         self.index: RobotIndex = w.index
@@ -363,7 +362,7 @@ class KleiynEnv(VecEnv):
         rz = cfg.randomization
         wp.launch(kr.push_robots, dim=n, inputs=[
             cfg.seed, b.global_step, b.episode_length, self._push_every, wp.vec2(*rz.push_velocity),
-            idx.dofs_per_world, w.state_0.joint_qd, b.push_count])
+            idx.dofs_per_world, w.state_0.joint_qd])
         w.simulate(self._substep)
         self.sensor.update(w.state_0, w.contacts, observables=w.observables)
         contact_force = self.sensor.total_force

@@ -8,3 +8,5 @@ ROBOT_USD = USD_DIR / "kleiyn.usda"
 CLIMB_GRID_USD = USD_DIR / "terrain_climb_grid.usdc"
 CLIMB_EVAL_USD = USD_DIR / "terrain_climb_eval.usdc"
 WALK_GRID_USD = USD_DIR / "terrain_walk_grid.usdc"
+# The committed terrains by the names configs and command lines use.
+TERRAINS = {"climb_grid": CLIMB_GRID_USD, "climb_eval": CLIMB_EVAL_USD, "walk_grid": WALK_GRID_USD}

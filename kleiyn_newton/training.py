@@ -237,7 +237,7 @@ def checkpoint_obs_dims(data: dict) -> dict[str, int]:
     dims = {}
     for model in ("actor", "critic"):
         state = data.get(f"{model}_state_dict", {})
-        means = [v for k, v in state.items() if k.endswith("obs_normalizer._mean") or k.endswith("_mean")]
+        means = [v for k, v in state.items() if k.endswith("obs_normalizer._mean")]
         first = [v for k, v in state.items() if k.endswith(".weight") and v.ndim == 2]
         if means:
             dims[model] = int(means[0].numel())

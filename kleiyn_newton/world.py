@@ -227,6 +227,7 @@ class World:
         gravity: float = 9.81,
         robot_usd: Path = ROBOT_USD,
         contact_forces: bool = False,
+        actuator_torques: bool = True,
     ):
         if num_worlds < 1:
             raise ValueError(f"num_worlds must be >= 1, got {num_worlds}")
@@ -295,11 +296,13 @@ class World:
                     self.model, rigid_contact_max=self.solver.get_max_contact_count(), soft_contact_max=0
                 )
                 self.contacts = export.contacts()
-            kinds = {SolverMuJoCo.ObservableKind.QFRC_ACTUATOR}
+            kinds = set()
+            if actuator_torques:  # MuJoCo's position actuators' torques (an env applying its own sees them zero)
+                kinds.add(SolverMuJoCo.ObservableKind.QFRC_ACTUATOR)
             if contact_forces:
                 kinds.add(SolverMuJoCo.ObservableKind.CONTACT_F)
-            # Written on the last substep of each control step: applied joint torques (after the effort clip) and,
-            # if asked for, contact forces.
+            # Written on the last substep of each control step: applied joint torques (after the effort clip) and
+            # contact forces, as asked for.
             self.observables = self.solver.observables(kinds, contacts=self.contacts)
         self.graph = None
 

@@ -415,7 +415,7 @@ def test_pushes_change_base_velocity_within_range(small_climb_terrain):
     b.episode_length.assign(np.ones(N, dtype=np.int32))
     wp.launch(kr.push_robots, dim=N, device="cpu", inputs=[
         cfg.seed, b.global_step, b.episode_length, 1, wp.vec2(*cfg.randomization.push_velocity),
-        env.index.dofs_per_world, qd, b.push_count])
+        env.index.dofs_per_world, qd])
     dv = np.linalg.norm(qd.numpy().reshape(N, -1)[:, :3] - before, axis=1)
     assert np.all(dv <= 1.0 + 1e-6) and np.all(dv > 0) and len(np.unique(dv.round(6))) == N
 

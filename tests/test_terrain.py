@@ -229,7 +229,7 @@ def robots_at_origins(request):
     from kleiyn_newton import paths
     from kleiyn_newton.world import World
 
-    path = {"climb_grid": paths.CLIMB_GRID_USD, "climb_eval": paths.CLIMB_EVAL_USD, "walk_grid": paths.WALK_GRID_USD}
+    path = paths.TERRAINS
     table = read_cell_table(path[request.param])
     world = World(table.num_cells, "cpu", terrain=path[request.param], origins=table.origins,
                   folds=table.params["spawn_fold"], stances=table.params["spawn_foot_x"])

@@ -70,7 +70,6 @@ def push_robots(
     speed_range: wp.vec2,
     dofs_per_world: int,
     joint_qd: wp.array[float],
-    push_count: wp.array[int],
 ):
     """Every ``interval`` steps of a world's episode, add a velocity of U(speed_range) m/s in a random direction to
     its floating base (the front body, and with it the robot)."""
@@ -83,7 +82,6 @@ def push_robots(
     v = d * wp.randf(rng, speed_range[0], speed_range[1])
     for i in range(3):
         joint_qd[w * dofs_per_world + i] = joint_qd[w * dofs_per_world + i] + v[i]
-    wp.atomic_add(push_count, 0, 1)
 
 
 @wp.kernel
