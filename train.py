@@ -43,6 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--save-interval", type=int, default=None, help="iterations between checkpoints (default: 100)")
     p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
                    help="override config fields: env.<field>... or train.<field>... (see config.json of a run)")
+    p.add_argument("--time-limit", type=float, default=None, metavar="MINUTES",
+                   help="stop after the iteration that passes this much wall-clock time since start, saving a "
+                        "checkpoint to --resume from (training in chunks on time-limited machines)")
     p.add_argument("--verbose", action="store_true", help="print rsl-rl's full per-iteration block")
     return p
 
@@ -53,6 +56,9 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"--num-envs must be a positive number of worlds, got {args.num_envs}")
     if args.max_iterations is not None and args.max_iterations < 1:
         raise UserError(f"--max-iterations must be positive, got {args.max_iterations}")
+    if args.time_limit is not None and args.time_limit <= 0:
+        raise UserError(f"--time-limit must be a positive number of minutes, got {args.time_limit}")
+    started = time.time()
     print("kleiyn-newton: loading Newton, Warp and rsl-rl ...", flush=True)  # heavy imports only now
     init_warp()
     import torch  # noqa: PLC0415
@@ -116,8 +122,9 @@ def main(argv: list[str] | None = None) -> int:
     if rank == 0:
         run_dir.mkdir(parents=True, exist_ok=True)
         tr.save_config(run_dir, env_cfg, train_cfg, {"argv": sys.argv if argv is None else ["train.py", *argv]})
+    deadline = None if args.time_limit is None else started + 60.0 * args.time_limit
     runner = tr.Runner(env, train_cfg, str(run_dir) if rank == 0 else None, env.device, meta=meta,
-                       verbose=args.verbose)
+                       verbose=args.verbose, deadline=deadline)
     if resume_ckpt is not None:
         start = runner.load_checkpoint(resume_ckpt)
         print(f"resumed {resume_ckpt}: continuing at iteration {start}", flush=True)
@@ -126,12 +133,14 @@ def main(argv: list[str] | None = None) -> int:
           flush=True)
     try:
         runner.learn(num_learning_iterations=iterations, init_at_random_ep_len=resume_ckpt is None)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, tr.TimeLimitReached) as stop:
         if rank == 0:
             path = run_dir / f"model_{runner.current_learning_iteration}.pt"
             runner.save(str(path))
-            print(f"\ninterrupted: saved {path}", flush=True)
-        return 130
+            runner.logger.stop_logging_writer()  # flush the TensorBoard events
+            why = "time limit reached" if isinstance(stop, tr.TimeLimitReached) else "interrupted"
+            print(f"\n{why}: saved {path} (continue with --resume {run_dir})", flush=True)
+        return 0 if isinstance(stop, tr.TimeLimitReached) else 130
     if rank == 0:
         print(f"done: {run_dir / f'model_{runner.current_learning_iteration}.pt'}", flush=True)
     return 0

@@ -258,16 +258,22 @@ def check_compatible(data: dict, env, path: Path) -> None:
             )
 
 
+class TimeLimitReached(Exception):
+    """Raised after the iteration that passes the runner's deadline (train.py --time-limit)."""
+
+
 class Runner(OnPolicyRunner):
     """rsl-rl's OnPolicyRunner with atomic checkpoint writes, checkpoints that carry the run's configuration, and a
     one-line console summary per iteration (``verbose`` keeps rsl-rl's full block)."""
 
-    def __init__(self, env, train_cfg: dict, log_dir: str | None, device: str, *, meta: dict, verbose: bool = False):
+    def __init__(self, env, train_cfg: dict, log_dir: str | None, device: str, *, meta: dict, verbose: bool = False,
+                 deadline: float | None = None):
         cfg = copy.deepcopy(train_cfg)
         cfg.pop("max_iterations", None)
         super().__init__(env, cfg, log_dir=log_dir, device=device)
         self.meta = meta
         self.verbose = verbose
+        self.deadline = deadline  # time.time() after which learn() stops (TimeLimitReached) after logging
         self._wrap_logger()
 
     def save(self, path: str, infos: dict | None = None) -> None:
@@ -301,6 +307,8 @@ class Runner(OnPolicyRunner):
                     original(**kw)
             if logger.writer is not None:
                 print(summary, flush=True)
+            if runner.deadline is not None and time.time() > runner.deadline:
+                raise TimeLimitReached
 
         logger.log = log
         self._t0 = time.time()

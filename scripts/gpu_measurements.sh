@@ -9,6 +9,8 @@ mkdir -p "$out"
 export PYTHONUNBUFFERED=1
 b="python -m kleiyn_newton.bench --steps 100 --repeats 3 --warmup 10"
 run() { echo "== $*" | tee -a "$out/measurements.log"; "$@" 2>&1 | tee -a "$out/measurements.log"; }
+# Raw physics of the standing robot on flat ground (the baseline of every other number; rerun on each card).
+run $b --worlds 1024 4096 16384 --json "$out/stand.json"
 # Terrain representation: flat ground vs the CGCL grid, as meshes (Newton's pipeline) and as boxes (MuJoCo's).
 run $b --worlds 4096 --terrain flat climb_grid_boxes --json "$out/terrain_mujoco.json"
 run $b --worlds 4096 --terrain flat climb_grid walk_grid --sim use_mujoco_contacts=false --json "$out/terrain_newton.json"
