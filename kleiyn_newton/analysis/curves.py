@@ -1,0 +1,123 @@
+"""Training curves of a run as one PNG: the TensorBoard scalars that say whether a policy learns, against the
+iteration (and, on a second axis, the wall-clock training time summed over resumed chunks).
+
+    python -m kleiyn_newton.analysis.curves logs/climb/RUN [--out docs/training_climb.png]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from kleiyn_newton.cli import ArgumentParser, UserError, run_main
+
+PANELS = {  # title -> scalar tags drawn in it
+    "climb": {
+        "mean reward": ["Train/mean_reward"],
+        "episode outcome": ["Episode/success", "Episode/fell", "Episode/time_out"],
+        "curriculum level": ["Curriculum/level"],
+        "highest waist [m]": ["Episode/max_height"],
+        "climbing speed [m/s]": ["Episode/climb_speed"],
+        "episode length [s]": ["Episode/length_s"],
+    },
+    "walk": {
+        "mean reward": ["Train/mean_reward"],
+        "episode outcome": ["Episode/fell", "Episode/time_out"],
+        "curriculum level": ["Curriculum/level"],
+        "distance walked [m]": ["Episode/distance"],
+        "tracking reward": ["Episode_Reward/tracking_lin_vel", "Episode_Reward/tracking_ang_vel"],
+        "episode length [s]": ["Episode/length_s"],
+    },
+}
+
+
+def read_scalars(run_dir: Path) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """tag -> (iterations, values, wall times) over all event files of a run (one per resumed chunk); where
+    chunks overlap (a resume repeats no iteration, but a crashed chunk may) the later file wins."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator  # noqa: PLC0415
+
+    files = sorted(run_dir.glob("events.out.tfevents.*"), key=lambda p: p.stat().st_mtime)
+    if not files:
+        raise UserError(f"no TensorBoard event files in {run_dir}")
+    merged: dict[str, dict[int, tuple[float, float]]] = {}
+    for path in files:
+        acc = EventAccumulator(str(path), size_guidance={"scalars": 0})
+        acc.Reload()
+        for tag in acc.Tags()["scalars"]:
+            for e in acc.Scalars(tag):
+                merged.setdefault(tag, {})[e.step] = (e.value, e.wall_time)
+    out = {}
+    for tag, points in merged.items():
+        steps = np.array(sorted(points))
+        out[tag] = (steps, np.array([points[s][0] for s in steps]), np.array([points[s][1] for s in steps]))
+    return out
+
+
+def training_hours(scalars: dict, tag: str = "Perf/collection_time") -> tuple[np.ndarray, np.ndarray]:
+    """Iterations and the cumulative training time [h] at each: collection + learning time per iteration summed
+    (environment builds and the gaps between chunks are not counted)."""
+    steps, collect, _ = scalars[tag]
+    _, learn, _ = scalars["Perf/learning_time"]
+    return steps, np.cumsum(collect + learn) / 3600.0
+
+
+def smooth(values: np.ndarray, window: int) -> np.ndarray:
+    if window <= 1 or len(values) < window:
+        return values
+    kernel = np.ones(window) / window
+    padded = np.concatenate([np.full(window - 1, values[0]), values])
+    return np.convolve(padded, kernel, mode="valid")
+
+
+def plot(run_dir: Path, out: Path, task: str | None = None, window: int = 20) -> Path:
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    scalars = read_scalars(run_dir)
+    task = task or ("walk" if "Episode/distance" in scalars and "Episode/climb_speed" not in scalars else "climb")
+    panels = PANELS[task]
+    fig, axes = plt.subplots(2, 3, figsize=(13, 6.5), sharex=True)
+    for ax, (title, tags) in zip(axes.flat, panels.items()):
+        for tag in tags:
+            if tag in scalars:
+                steps, values, _ = scalars[tag]
+                ax.plot(steps, smooth(values, window), label=tag.split("/")[-1])
+        ax.set_title(title, fontsize=10)
+        ax.grid(alpha=0.3)
+        if len(tags) > 1:
+            ax.legend(fontsize=7)
+    for ax in axes[-1]:
+        ax.set_xlabel("PPO iteration")
+    if "Perf/collection_time" in scalars and "Perf/learning_time" in scalars:
+        steps, hours = training_hours(scalars)
+        fig.suptitle(f"{run_dir.name}: {steps[-1] + 1} iterations, {hours[-1] * 60:.1f} min of training "
+                     f"(collection + update; smoothed over {window} iterations)", fontsize=11)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = ArgumentParser(prog="python -m kleiyn_newton.analysis.curves", description=__doc__,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("run_dir", help="a run directory of train.py (holding events.out.tfevents.* files)")
+    p.add_argument("--out", default=None, help="PNG path (default: RUN_DIR/curves.png)")
+    p.add_argument("--window", type=int, default=20, help="moving-average window in iterations (default: 20)")
+    args = p.parse_args(argv)
+    run_dir = Path(args.run_dir)
+    if not run_dir.is_dir():
+        raise UserError(f"not a directory: {run_dir}")
+    out = plot(run_dir, Path(args.out) if args.out else run_dir / "curves.png", window=args.window)
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run_main(main))
