@@ -90,24 +90,25 @@ def main(argv: list[str] | None = None) -> int:
         speeds = args.vx or [0.5, 1.0]
         conditions = [(None, speeds)]
     for width, values in conditions:
-        n = args.num_envs * len(values)
         if task == "climb":
-            terrain = str(ev.chimney_terrain(width, length=args.wall_length, cache=CACHE_DIR))
-            commands = {"v_z": (min(values), max(values))}
+            env, runner, trace = ev.climb_condition(
+                ckpt, train_env, train_cfg, width, values, num_envs=args.num_envs, duration=duration, device=device,
+                seed=args.seed, wall_length=args.wall_length, disturbances=args.disturbances, cache=CACHE_DIR)
+            cfg = env.cfg
         else:
-            terrain, commands = "flat", {"v_x": (min(values), max(values)), "v_y": (0.0, 0.0),
-                                         "omega_z": (0.0, 0.0)}
-        cfg = ev.eval_config(train_env, num_envs=n, duration=duration, terrain=terrain, commands=commands,
-                             disturbances=args.disturbances)
-        cfg.seed = args.seed
-        print(f"condition {'wall %.2f m' % width if width else 'flat ground'}: {n} worlds on {device} ...", flush=True)
-        with heartbeat("building the environment"):
-            env = KleiynEnv(cfg, device)
-        runner, policy = ev.load_policy(ckpt, env, train_cfg)
-        per_world = np.repeat(np.asarray(values, dtype=np.float32), args.num_envs)
-        cmd = per_world[:, None] if task == "climb" else np.c_[per_world, np.zeros((n, 2), dtype=np.float32)]
-        ev.set_commands(env, cmd)
-        trace = ev.rollout(env, policy, steps)
+            n = args.num_envs * len(values)
+            commands = {"v_x": (min(values), max(values)), "v_y": (0.0, 0.0), "omega_z": (0.0, 0.0)}
+            cfg = ev.eval_config(train_env, num_envs=n, duration=duration, terrain="flat", commands=commands,
+                                 disturbances=args.disturbances)
+            cfg.seed = args.seed
+            print(f"flat ground: {n} worlds on {device} ...", flush=True)
+            with heartbeat("building the environment"):
+                env = KleiynEnv(cfg, device)
+            runner, policy = ev.load_policy(ckpt, env, train_cfg)
+            per_world = np.repeat(np.asarray(values, dtype=np.float32), args.num_envs)
+            full_cmd = np.c_[per_world, np.zeros((n, 2), dtype=np.float32)]
+            ev.set_commands(env, full_cmd)
+            trace = ev.rollout(env, policy, steps)
         for k, v in enumerate(values):
             rows = np.arange(k * args.num_envs, (k + 1) * args.num_envs)
             if task == "climb":
@@ -115,7 +116,6 @@ def main(argv: list[str] | None = None) -> int:
                 cond = {"task": task, "wall_width_m": width, "vz_ref_mps": v, "duration_s": duration}
                 groups.append((f"w {width:.2f} m, v_z {v:.2f} m/s", trace, rows, v))
             else:
-                full_cmd = np.c_[per_world, np.zeros((n, 2))]
                 metrics = ev.walk_metrics(trace, rows, full_cmd)
                 cond = {"task": task, "vx_ref_mps": v, "duration_s": duration}
                 groups.append((f"v_x {v:.2f} m/s", trace, rows, full_cmd))

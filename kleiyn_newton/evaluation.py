@@ -80,12 +80,14 @@ def load_policy(path: Path, env, train_cfg: dict):
 # -- rollouts -------------------------------------------------------------------------------------------------------
 
 
-def rollout(env, policy, steps: int, recorder=None) -> dict[str, np.ndarray]:
+def rollout(env, policy, steps: int, recorder=None, torques: bool = False) -> dict[str, np.ndarray]:
     """Run every world for ``steps`` control steps; returns (steps x worlds) traces and each world's first episode
-    outcome. Only a world's first episode counts: after its first reset its later steps are masked out."""
+    outcome. Only a world's first episode counts: after its first reset its later steps are masked out.
+    ``torques`` also keeps the joint torques (steps x worlds x joints, control-period means, spec joint order)."""
     n = env.num_envs
     b = env.buf
     z, vz, vx, vy, wz, track = (np.zeros((steps, n)) for _ in range(6))
+    tau = np.zeros((steps, n, b.torque.shape[1]), dtype=np.float32) if torques else None
     alive = np.ones((steps, n), dtype=bool)
     ended = np.full(n, -1)
     fell, success = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
@@ -98,6 +100,8 @@ def rollout(env, policy, steps: int, recorder=None) -> dict[str, np.ndarray]:
             # Post-physics, pre-reset values of this step: the reward kernel's raw terms and the episode flags.
             if tracking_term:
                 track[t] = env.term_view(tracking_term).cpu().numpy()
+            if tau is not None:
+                tau[t] = b.torque.numpy()
             f, s, d = b.fell.numpy().astype(bool), b.success.numpy().astype(bool), done.cpu().numpy() > 0
             # State after the step; for a world that just reset it is its next episode's start, masked below.
             pos, vel = b.base_pos.numpy(), b.base_vel.numpy()
@@ -114,8 +118,42 @@ def rollout(env, policy, steps: int, recorder=None) -> dict[str, np.ndarray]:
     for w in np.flatnonzero(ended >= 0):
         alive[ended[w], w] = False
     return {"z": z, "vz": vz, "vx": vx, "vy": vy, "wz": wz, "track": track, "alive": alive, "ended": ended,
-            "fell": fell, "success": success, "z0": z0, "dt": env.step_dt,
+            "fell": fell, "success": success, "z0": z0, "dt": env.step_dt, "tau": tau,
             "success_height": getattr(env.cfg, "success_height", math.inf)}
+
+
+def climb_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, width: float, speeds: list[float], *,
+                    num_envs: int, duration: float, device: str, seed: int, wall_length: float | None = None,
+                    disturbances: bool = False, torques: bool = False, cache: Path):
+    """One evaluation chimney of ``width``: ``num_envs`` episodes for every commanded speed, all in parallel (world
+    k * num_envs + i runs episode i of speed k). Returns (env, runner, trace)."""
+    from kleiyn_newton.cli import heartbeat  # noqa: PLC0415
+    from kleiyn_newton.env import KleiynEnv  # noqa: PLC0415
+
+    n = num_envs * len(speeds)
+    terrain = str(chimney_terrain(width, length=wall_length, cache=cache))
+    cfg = eval_config(train_env, num_envs=n, duration=duration, terrain=terrain,
+                      commands={"v_z": (min(speeds), max(speeds))}, disturbances=disturbances)
+    cfg.seed = seed
+    print(f"wall {width:.2f} m: {n} worlds on {device} ...", flush=True)
+    with heartbeat("building the environment"):
+        env = KleiynEnv(cfg, device)
+    runner, policy = load_policy(ckpt, env, train_cfg)
+    set_commands(env, np.repeat(np.asarray(speeds, dtype=np.float32), num_envs)[:, None])
+    return env, runner, rollout(env, policy, round(duration / cfg.sim.control_dt), torques=torques)
+
+
+def tracking_score(tr: dict, rows: np.ndarray) -> float:
+    """The paper's tracking score: the mean of the tracking-velocity term f(x, 0.01) over the episodes' steps."""
+    track = np.where(tr["alive"][:, rows], tr["track"][:, rows], np.nan)
+    return float(np.nanmean(track))
+
+
+def torque_stats(tr: dict, rows: np.ndarray) -> dict[str, np.ndarray]:
+    """Per joint: the mean of |tau| over the episodes' steps and its peak (the largest |tau| of any step)."""
+    alive = tr["alive"][:, rows]
+    mag = np.abs(tr["tau"][:, rows])[alive]  # (alive steps, joints)
+    return {"mean": mag.mean(axis=0), "peak": mag.max(axis=0)}
 
 
 def climb_metrics(tr: dict, rows: np.ndarray) -> dict:
@@ -130,14 +168,13 @@ def climb_metrics(tr: dict, rows: np.ndarray) -> dict:
     t_max = (np.argmax(z, axis=0) + 1) * dt
     t_climb = np.where(success, t_end, t_max)
     speed = (max_z - tr["z0"][rows]) / np.maximum(t_climb, dt)
-    track = np.where(alive, tr["track"][:, rows], np.nan)
     return {
         "episodes": int(len(rows)),
         "success_rate": float(success.mean()),
         "max_height_m": float(max_z.mean()),
         "time_to_3m_s": float(t_end[success].mean()) if success.any() else None,
         "mean_climb_speed_mps": float(speed.mean()),
-        "tracking_score": float(np.nanmean(track)) if np.isfinite(track).any() else None,
+        "tracking_score": tracking_score(tr, rows) if np.isfinite(tr["track"][:, rows][alive]).any() else None,
         "falls": int(tr["fell"][rows].sum()),
     }
 
