@@ -17,5 +17,5 @@ run $b --worlds 4096 --terrain flat climb_grid walk_grid --sim use_mujoco_contac
 # The full environment step next to raw physics of the same scene.
 run $b --scenario env --task climb walk --worlds 4096 16384 --json "$out/env.json"
 # PPO iterations of train.py.
-run python -m kleiyn_newton.bench --scenario train --task climb walk --worlds 4096 16384 --iterations 5 \
+run python -m kleiyn_newton.bench --scenario train --task climb walk --worlds 4096 --iterations 5 \
     --json "$out/train.json"
