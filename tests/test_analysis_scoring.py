@@ -1,0 +1,47 @@
+"""The evaluation's scoring functions on hand-made traces, against values computed by hand."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kleiyn_newton import evaluation as ev
+
+
+def _trace():
+    # 4 steps of 0.5 s, 2 worlds. World 0 climbs 0.4 -> 3.0 m and succeeds at step 2; world 1 rises to 1.0 m at
+    # step 1, then stays lower, never ending. Values after world 0's end belong to its next episode (masked).
+    alive = np.array([[1, 1], [1, 1], [0, 1], [0, 1]], dtype=bool)  # step 2 is world 0's last: the rollout masks it
+    return {
+        "dt": 0.5, "success_height": 3.0, "z0": np.array([0.4, 0.4]),
+        "z": np.array([[1.0, 0.8], [2.0, 1.0], [0.4, 0.9], [0.5, 0.9]]),
+        "track": np.array([[0.2, 0.5], [0.4, -0.1], [9.0, 0.3], [9.0, 0.1]]),
+        "tau": np.array([[[1.0, -2.0], [0.0, 4.0]], [[-3.0, 1.0], [2.0, 0.0]], [[50.0, 50.0], [-1.0, 1.0]],
+                         [[50.0, 50.0], [1.0, -1.0]]]),
+        "alive": alive, "ended": np.array([2, -1]), "success": np.array([True, False]),
+        "fell": np.array([False, False]),
+    }
+
+
+def test_tracking_score_is_the_mean_over_the_episodes_steps():
+    tr = _trace()
+    assert ev.tracking_score(tr, np.array([0])) == pytest.approx((0.2 + 0.4) / 2)
+    assert ev.tracking_score(tr, np.array([0, 1])) == pytest.approx((0.2 + 0.4 + 0.5 - 0.1 + 0.3 + 0.1) / 6)
+
+
+def test_torque_stats_are_mean_and_peak_of_magnitudes_per_joint():
+    tr = _trace()
+    stats = ev.torque_stats(tr, np.array([0, 1]))
+    # joint 0: |1|, |-3| (world 0), |0|, |2|, |-1|, |1| (world 1); joint 1: 2, 1, 4, 0, 1, 1
+    np.testing.assert_allclose(stats["mean"], [8 / 6, 9 / 6])
+    np.testing.assert_allclose(stats["peak"], [3.0, 4.0])
+
+
+def test_climb_metrics_by_hand():
+    tr = _trace()
+    m = ev.climb_metrics(tr, np.array([0, 1]))
+    assert m["success_rate"] == 0.5 and m["falls"] == 0 and m["episodes"] == 2
+    assert m["time_to_3m_s"] == pytest.approx(1.5)  # ended at step 2: (2 + 1) * 0.5 s
+    assert m["max_height_m"] == pytest.approx((3.0 + 1.0) / 2)
+    # world 0: 2.6 m in 1.5 s; world 1: 0.6 m by its highest point, step 1 (1.0 s)
+    assert m["mean_climb_speed_mps"] == pytest.approx((2.6 / 1.5 + 0.6 / 1.0) / 2)
