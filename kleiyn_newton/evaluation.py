@@ -149,6 +149,13 @@ def tracking_score(tr: dict, rows: np.ndarray) -> float:
     return float(np.nanmean(track))
 
 
+def velocity_error_integral(tr: dict, rows: np.ndarray, vz_ref: float) -> float:
+    """The r ablation's measure: the integral over an episode of (v_z - v_z_ref)^2 dt, mean over episodes. An
+    episode that ends early (a fall, or success) counts only its own steps."""
+    err = np.where(tr["alive"][:, rows], (tr["vz"][:, rows] - vz_ref) ** 2, 0.0)
+    return float(err.sum(axis=0).mean() * tr["dt"])
+
+
 def torque_stats(tr: dict, rows: np.ndarray) -> dict[str, np.ndarray]:
     """Per joint: the mean of |tau| over the episodes' steps and its peak (the largest |tau| of any step)."""
     alive = tr["alive"][:, rows]

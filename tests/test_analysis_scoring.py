@@ -45,3 +45,10 @@ def test_climb_metrics_by_hand():
     assert m["max_height_m"] == pytest.approx((3.0 + 1.0) / 2)
     # world 0: 2.6 m in 1.5 s; world 1: 0.6 m by its highest point, step 1 (1.0 s)
     assert m["mean_climb_speed_mps"] == pytest.approx((2.6 / 1.5 + 0.6 / 1.0) / 2)
+
+
+def test_velocity_error_integral_by_hand():
+    tr = _trace()
+    tr["vz"] = np.array([[0.5, 0.0], [0.3, 0.5], [7.0, 1.0], [7.0, 0.5]])
+    # world 0: (0.5-0.5)^2 + (0.3-0.5)^2 = 0.04 over its 2 steps; world 1: 0.25 + 0 + 0.25 + 0 = 0.5; dt 0.5 s
+    assert ev.velocity_error_integral(tr, np.array([0, 1]), 0.5) == pytest.approx((0.04 + 0.5) / 2 * 0.5)
