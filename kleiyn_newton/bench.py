@@ -124,7 +124,8 @@ def device_memory_used(device) -> int | None:
     return int(device.total_memory - device.free_memory)
 
 
-def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeats: int, warmup: int) -> dict:
+def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeats: int, warmup: int,
+              sim: dict | None = None) -> dict:
     """The full environment step (physics + every task kernel + the torch side) with random actions, next to raw
     physics of the same scene: the same worlds at the same cells, MuJoCo's PD holding the default pose."""
     import torch  # noqa: PLC0415
@@ -137,6 +138,7 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
     mem0 = device_memory_used(dev)
     t0 = time.perf_counter()
     cfg = make_config(task, num_envs=num_worlds)
+    cfg.sim = dataclasses.replace(cfg.sim, **(sim or {}))
     env = KleiynEnv(cfg, str(dev))
     build_s = time.perf_counter() - t0
     mem1 = device_memory_used(dev)
@@ -172,7 +174,8 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
     }
 
 
-def bench_train(task: str, num_worlds: int, device: str | None, iterations: int, warmup: int) -> dict:
+def bench_train(task: str, num_worlds: int, device: str | None, iterations: int, warmup: int,
+                sim: dict | None = None) -> dict:
     """train.py's PPO iteration (rsl-rl runner, default config): rollout collection and the update, timed
     separately with device synchronisation, as samples (control steps x worlds) per second."""
     import torch  # noqa: PLC0415
@@ -183,7 +186,9 @@ def bench_train(task: str, num_worlds: int, device: str | None, iterations: int,
     from kleiyn_newton.world import resolve_device  # noqa: PLC0415
 
     dev = resolve_device(device)
-    env = KleiynEnv(make_config(task, num_envs=num_worlds), str(dev))
+    env_cfg = make_config(task, num_envs=num_worlds)
+    env_cfg.sim = dataclasses.replace(env_cfg.sim, **(sim or {}))
+    env = KleiynEnv(env_cfg, str(dev))
     cfg = default_train_cfg(task)
     runner = Runner(env, cfg, None, env.device, meta={})
     alg, steps = runner.alg, cfg["num_steps_per_env"]
@@ -252,7 +257,8 @@ def main(argv: list[str] | None = None) -> int:
     from kleiyn_newton.world import SimConfig  # noqa: PLC0415
 
     try:
-        sim = SimConfig(**parse_overrides(args.sim, SimConfig))
+        sim_overrides = parse_overrides(args.sim, SimConfig)  # applied on top of each scenario's own settings
+        sim = SimConfig(**sim_overrides)
     except ValueError as exc:
         p.error(str(exc))
     results = []
@@ -261,7 +267,7 @@ def main(argv: list[str] | None = None) -> int:
               "  device", flush=True)
         for task in args.task:
             for n in args.worlds:
-                r = bench_train(task, n, args.device, args.iterations, max(1, args.warmup // 10))
+                r = bench_train(task, n, args.device, args.iterations, max(1, args.warmup // 10), sim_overrides)
                 results.append(r)
                 print(f"{task:6s} {n:7d} {r['samples_per_s']:12,.0f} {r['collection_s']:10.3f} {r['update_s']:9.3f} "
                       f"{100 * r['collection_share']:8.1f}%  {r['device']}", flush=True)
@@ -271,7 +277,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{'MiB/world':>9s}  device", flush=True)
         for task in args.task:
             for n in args.worlds:
-                r = bench_env(task, n, args.device, args.steps, args.repeats, args.warmup)
+                r = bench_env(task, n, args.device, args.steps, args.repeats, args.warmup, sim_overrides)
                 results.append(r)
                 mem = r["env_memory_bytes_per_world"]
                 mem = f"{mem / 2**20:9.3f}" if mem is not None else f"{'-':>9s}"

@@ -198,8 +198,12 @@ class KleiynEnv(VecEnv):
         self.device = str(w.device)  # rsl-rl (multi-GPU) wants "cuda:N" strings
         self.num_actions = self.index.num_joints
         self._torch_device = torch.device(self.device)
-        if w.device.is_cuda:  # one stream for torch and warp: the graph, the action copy and the views stay ordered
-            wp.set_stream(wp.stream_from_torch(torch.cuda.current_stream(self._torch_device)), device=w.device)
+        if w.device.is_cuda:
+            # One stream for torch and warp, so that the graph, the action copy and the views stay ordered. Not torch's
+            # default stream: CUDA cannot capture a graph on the legacy default stream (NVIDIA/warp#1266).
+            self._stream = torch.cuda.Stream(self._torch_device)
+            torch.cuda.set_stream(self._stream)
+            wp.set_stream(wp.stream_from_torch(self._stream), device=w.device, sync=True)  # after the world build
 
         with wp.ScopedDevice(w.device):
             self._setup_actuators()
