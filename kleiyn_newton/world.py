@@ -57,6 +57,10 @@ class SimConfig:
     njmax: int | None = 256  # constraint rows per world
     use_graph: bool = True  # capture the control step as a graph (CUDA with a mempool, or the CPU)
     broad_phase: str | None = None  # Newton's pipeline only: "explicit" (its default), "sap" or "nxn"
+    # Newton's pipeline only: buffer sizes per world (times the world count); None lets Newton estimate them (for
+    # the CGCL grid at 4096 worlds its estimate is 4.1 M contacts and 186 M triangle pairs, 13.6 GB).
+    rigid_contact_max_per_world: int | None = None
+    max_triangle_pairs_per_world: int | None = None
 
     @property
     def dt(self) -> float:
@@ -286,8 +290,11 @@ class World:
             self.collision_pipeline = None  # runs collision detection (Newton's contacts) every substep
             self.contacts = None
             if not self.sim.use_mujoco_contacts:
+                per_world = lambda v: None if v is None else v * num_worlds  # noqa: E731
                 self.collision_pipeline = newton.CollisionPipeline(
-                    self.model, broad_phase=self.sim.broad_phase, verify_buffers=False
+                    self.model, broad_phase=self.sim.broad_phase, verify_buffers=False,
+                    rigid_contact_max=per_world(self.sim.rigid_contact_max_per_world),
+                    max_triangle_pairs=per_world(self.sim.max_triangle_pairs_per_world),
                 )
                 self.contacts = self.collision_pipeline.contacts()
             elif contact_forces:
