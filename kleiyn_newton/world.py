@@ -57,10 +57,18 @@ class SimConfig:
     njmax: int | None = 256  # constraint rows per world
     use_graph: bool = True  # capture the control step as a graph (CUDA with a mempool, or the CPU)
     broad_phase: str | None = None  # Newton's pipeline only: "explicit" (its default), "sap" or "nxn"
-    # Newton's pipeline only: buffer sizes per world (times the world count); None lets Newton estimate them (for
-    # the CGCL grid at 4096 worlds its estimate is 4.1 M contacts and 186 M triangle pairs, 13.6 GB).
-    rigid_contact_max_per_world: int | None = None
-    max_triangle_pairs_per_world: int | None = None
+    # Newton's pipeline only: shapes closer than this count as in contact. Newton's default, 0.1 m, turned every link
+    # within 10 cm of a wall or floor into contacts: 200 per world for robots standing across the CGCL grid against
+    # 55 with 2 cm (CPU, 8 worlds), and the step took 60 % longer. At 5 ms substeps a foot moving 2 m/s advances 1 cm.
+    contact_gap: float = 0.02
+    # Newton's pipeline only: buffer sizes per world (times the world count); None lets Newton estimate them. For
+    # the CGCL grid at 4096 worlds its estimate is 4.1 M contacts and 186 M triangle pairs (13.6 GB), and the
+    # narrow phase runs over the whole buffer every substep. MuJoCo takes at most nconmax contacts per world anyway.
+    # Contacts past these budgets are dropped without a warning (the pipeline's check is off: verify_buffers=False);
+    # CPU rollouts with random actions on levels 0 and 9 made the same 12-30 contacts per world with 2048 triangle
+    # pairs as with 100,000.
+    rigid_contact_max_per_world: int | None = 256
+    max_triangle_pairs_per_world: int | None = 2048
 
     @property
     def dt(self) -> float:
@@ -270,6 +278,8 @@ class World:
             raise ValueError(f"folds and stances must have shape ({num_worlds},), got {folds.shape}, {stances.shape}")
         if not waist and np.any(folds != 0.0):
             raise ValueError("the no-waist robot cannot fold its torso: it does not fit chimneys this narrow")
+        if not self.sim.use_mujoco_contacts:
+            scene.shape_gap = [self.sim.contact_gap] * len(scene.shape_gap)
         with wp.ScopedDevice(self.device):
             self.model = scene.finalize(device=self.device)
             self.index = RobotIndex.from_model(self.model)
