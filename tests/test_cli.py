@@ -134,6 +134,7 @@ def test_bad_input_gets_one_line_errors(trained, tmp_path):
     _one_line_error(_cli("train.py", "--task", "swim"), "invalid choice")
     _one_line_error(_cli("train.py", "--num-envs", "0"), "--num-envs")
     _one_line_error(_cli("train.py", "--num-envs", "-3"), "--num-envs")
+    _one_line_error(_cli("train.py", "--time-limit", "0"), "--time-limit")
     _one_line_error(_cli("play.py", "--checkpoint", str(tmp_path / "nope.pt")), "not found")
     broken = tmp_path / "broken" / "model_5.pt"
     broken.parent.mkdir()
@@ -159,3 +160,14 @@ def test_bad_input_gets_one_line_errors(trained, tmp_path):
                              "--device", "cpu", "--out", str(tmp_path / "o")), "observations of size 35")
     # An existing run directory is never overwritten.
     _one_line_error(_cli("train.py", "--task", task, "--logdir", str(run.parent.parent), "--run-name", "r"), "exists")
+
+
+def test_time_limit_stops_after_one_iteration_with_a_resumable_checkpoint(trained, capsys):
+    """Runs last in the module: it extends the fixture's run by one iteration."""
+    _, run, _ = trained
+    before = {p.name for p in run.glob("model_*.pt")}
+    assert train.main(["--resume", str(run), "--max-iterations", "50", "--device", "cpu",
+                       "--time-limit", "1e-4"]) == 0
+    assert {p.name for p in run.glob("model_*.pt")} - before == {"model_4.pt"}  # iteration 4 only, not 50
+    assert "time limit reached" in capsys.readouterr().out
+    assert torch.load(run / "model_4.pt", weights_only=False)["iter"] == 4
