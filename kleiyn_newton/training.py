@@ -307,11 +307,21 @@ class Runner(OnPolicyRunner):
                     original(**kw)
             if logger.writer is not None:
                 print(summary, flush=True)
-            if runner.deadline is not None and time.time() > runner.deadline:
+            if runner.deadline is not None and runner._past_deadline():
                 raise TimeLimitReached
 
         logger.log = log
         self._t0 = time.time()
+
+    def _past_deadline(self) -> bool:
+        """Under torchrun every rank must stop at the same iteration (or the next gradient all-reduce hangs): the
+        ranks agree on the latest clock."""
+        over = time.time() > self.deadline
+        if self.is_distributed:
+            flag = torch.tensor([float(over)], device=self.device)
+            torch.distributed.all_reduce(flag, op=torch.distributed.ReduceOp.MAX)
+            over = bool(flag.item() > 0)
+        return over
 
     def _summary(self, kw: dict) -> str:
         """Before rsl-rl clears its per-iteration buffers: iteration, throughput, reward and the task's metrics."""
