@@ -68,11 +68,7 @@ def terrain_path(name: str) -> Path | None:
 
     if name == "flat":
         return None
-    if name == "climb_grid_boxes":  # temporary, issue 3's comparison
-        from kleiyn_newton.bench_terrain_boxes import write_box_grid  # noqa: PLC0415
-
-        return write_box_grid(Path("/tmp/kleiyn_climb_grid_boxes.usda"))
-    if name == "climb_grid_merged":  # temporary, issue 3's comparison: the whole grid as one mesh
+    if name == "climb_grid_merged":  # the whole grid as one mesh (fewer broad-phase pairs than 100 meshes)
         import trimesh  # noqa: PLC0415
 
         from kleiyn_newton import terrain  # noqa: PLC0415

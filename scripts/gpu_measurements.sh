@@ -16,9 +16,8 @@ for step in $steps; do
     case "$step" in
     stand)  # raw physics of the standing robot on flat ground: the baseline of every other number (rerun per card)
         run $b --worlds 1024 4096 16384 --json "$out/stand.json" ;;
-    terrain)  # flat ground vs the CGCL grid, as meshes (Newton's pipeline) and as boxes (MuJoCo's)
-        run $b --worlds 4096 --terrain flat climb_grid_boxes --json "$out/terrain_mujoco.json"
-        run $b --worlds 4096 --terrain flat climb_grid walk_grid --sim use_mujoco_contacts=false \
+    terrain)  # flat ground vs the CGCL grid as meshes (Newton's pipeline): 100 meshes, or merged into one
+        run $b --worlds 4096 --terrain flat climb_grid climb_grid_merged walk_grid --sim use_mujoco_contacts=false \
             --json "$out/terrain_newton.json" ;;
     env)  # the full environment step next to raw physics of the same scene
         run $b --scenario env --task climb walk --worlds 4096 16384 --json "$out/env.json" ;;
