@@ -122,8 +122,9 @@ def device_memory_used(device) -> int | None:
 
 def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeats: int, warmup: int,
               sim: dict | None = None) -> dict:
-    """The full environment step (physics + every task kernel + the torch side) with random actions, next to raw
-    physics of the same scene: the same worlds at the same cells, MuJoCo's PD holding the default pose."""
+    """The full environment step (physics + every task kernel + the torch side) with random actions, next to the
+    physics part of that step alone in the same worlds (the task kernels' overhead), and next to raw physics of the
+    same scene: a separate world at the same cells, MuJoCo's PD holding every robot in its default pose."""
     import torch  # noqa: PLC0415
 
     from kleiyn_newton.env import KleiynEnv, resolve_terrain  # noqa: PLC0415
@@ -145,6 +146,10 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
         env.step(actions)
 
     per_env = time_steps(env_step, dev, steps, repeats, warmup)
+    # The physics part of the same step in the same worlds (PD law, wrench, collision, solver substeps; none of the
+    # task's kernels), from the states random actions led to: what the task kernels add is the rest.
+    physics = _physics_only(env)
+    per_physics = time_steps(physics, dev, steps, repeats, warmup)
     cells = env.buf.cell.numpy()
     t = env.table
     raw = World(num_worlds, str(dev), waist=cfg.waist, sim=env.world.sim, terrain=resolve_terrain(cfg),
@@ -152,6 +157,7 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
     raw.capture()
     per_raw = time_steps(raw.step, dev, steps, repeats, warmup)
     env_rate, raw_rate = statistics.median(num_worlds / s for s in per_env), statistics.median(num_worlds / s for s in per_raw)
+    physics_rate = statistics.median(num_worlds / s for s in per_physics)
     return {
         "scenario": "env",
         "task": task,
@@ -161,13 +167,25 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
         "env_steps_per_s": env_rate,
         "env_steps_per_s_min": min(num_worlds / s for s in per_env),
         "env_steps_per_s_max": max(num_worlds / s for s in per_env),
-        "raw_physics_steps_per_s": raw_rate,
-        "kernel_overhead": 1.0 - env_rate / raw_rate,  # share of the env step spent outside raw physics
+        "raw_physics_steps_per_s": raw_rate,  # a separate world, every robot standing (no actions)
+        "env_physics_steps_per_s": physics_rate,  # the env's own worlds and control law, task kernels left out
+        "kernel_overhead": 1.0 - env_rate / physics_rate,  # share of the env step spent in the task's kernels
+        "overhead_vs_standing": 1.0 - env_rate / raw_rate,  # also counts the physics of moving, falling robots
         "env_memory_bytes_per_world": None if mem0 is None else (mem1 - mem0) / num_worlds,
         "build_and_capture_s": build_s,
         "graph": env.world.graph is not None,
         "device": device_name(dev),
     }
+
+
+def _physics_only(env):
+    """One control period of the env's physics alone, replayed as a graph where the env uses one."""
+    w = env.world
+    if w.graph is None:
+        return lambda: w.simulate(env._substep)
+    with wp.ScopedDevice(w.device), wp.ScopedCapture() as capture:
+        w.simulate(env._substep)
+    return lambda: wp.capture_launch(capture.graph)
 
 
 def bench_train(task: str, num_worlds: int, device: str | None, iterations: int, warmup: int,
@@ -269,16 +287,17 @@ def main(argv: list[str] | None = None) -> int:
                       f"{100 * r['collection_share']:8.1f}%  {r['device']}", flush=True)
         return _write(results, args.json)
     if args.scenario == "env":
-        print(f"{'task':6s} {'worlds':>7s} {'env-steps/s':>12s} {'raw physics':>12s} {'overhead':>9s} "
-              f"{'MiB/world':>9s}  device", flush=True)
+        print(f"{'task':6s} {'worlds':>7s} {'env-steps/s':>12s} {'its physics':>12s} {'kernels':>8s} "
+              f"{'standing':>12s} {'vs stand':>8s} {'MiB/world':>9s}  device", flush=True)
         for task in args.task:
             for n in args.worlds:
                 r = bench_env(task, n, args.device, args.steps, args.repeats, args.warmup, sim_overrides)
                 results.append(r)
                 mem = r["env_memory_bytes_per_world"]
                 mem = f"{mem / 2**20:9.3f}" if mem is not None else f"{'-':>9s}"
-                print(f"{task:6s} {n:7d} {r['env_steps_per_s']:12,.0f} {r['raw_physics_steps_per_s']:12,.0f} "
-                      f"{100 * r['kernel_overhead']:8.1f}% {mem}  {r['device']}", flush=True)
+                print(f"{task:6s} {n:7d} {r['env_steps_per_s']:12,.0f} {r['env_physics_steps_per_s']:12,.0f} "
+                      f"{100 * r['kernel_overhead']:7.1f}% {r['raw_physics_steps_per_s']:12,.0f} "
+                      f"{100 * r['overhead_vs_standing']:7.1f}% {mem}  {r['device']}", flush=True)
         return _write(results, args.json)
     print(f"{'scenario':10s} {'terrain':18s} {'contacts':8s} {'worlds':>7s} {'env-steps/s':>12s} {'spread':>21s}  device",
           flush=True)
