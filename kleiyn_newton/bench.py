@@ -121,7 +121,7 @@ def device_memory_used(device) -> int | None:
 
 
 def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeats: int, warmup: int,
-              sim: dict | None = None) -> dict:
+              sim: dict | None = None, profile_steps: int = 0) -> dict:
     """The full environment step (physics + every task kernel + the torch side) with random actions, next to the
     physics part of that step alone in the same worlds (the task kernels' overhead), and next to raw physics of the
     same scene: a separate world at the same cells, MuJoCo's PD holding every robot in its default pose."""
@@ -156,6 +156,11 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
                 origins=t.origins[cells], folds=t.params["spawn_fold"][cells], stances=t.params["spawn_foot_x"][cells])
     raw.capture()
     per_raw = time_steps(raw.step, dev, steps, repeats, warmup)
+    profile = None
+    if profile_steps:  # eager env steps (graph off), kernel by kernel
+        graph, env.world.graph = env.world.graph, None
+        profile = profile_kernels(env_step, dev, profile_steps)
+        env.world.graph = graph
     env_rate, raw_rate = statistics.median(num_worlds / s for s in per_env), statistics.median(num_worlds / s for s in per_raw)
     physics_rate = statistics.median(num_worlds / s for s in per_physics)
     return {
@@ -175,7 +180,38 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
         "build_and_capture_s": build_s,
         "graph": env.world.graph is not None,
         "device": device_name(dev),
+        "profile_ms_per_step": None if profile is None else [{"kernel": k, "ms": v} for k, v in profile[:25]],
     }
+
+
+def profile_kernels(step, device, steps: int) -> list[tuple[str, float]]:
+    """Milliseconds per call of ``step`` spent in each Warp kernel, largest first. ``step`` must launch eagerly (no
+    graph replay, whose kernels are invisible). CUDA: Warp's activity timing; CPU: each launch timed on the host
+    (CPU launches run to completion)."""
+    totals: dict[str, float] = {}
+    if device.is_cuda:
+        wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
+        for _ in range(steps):
+            step()
+        for r in wp.timing_end():
+            totals[r.name] = totals.get(r.name, 0.0) + r.elapsed
+    else:
+        launch = wp.launch
+
+        def timed(kernel, *args, **kwargs):
+            t0 = time.perf_counter()
+            out = launch(kernel, *args, **kwargs)
+            name = getattr(kernel, "key", str(kernel))
+            totals[name] = totals.get(name, 0.0) + 1e3 * (time.perf_counter() - t0)
+            return out
+
+        wp.launch = timed
+        try:
+            for _ in range(steps):
+                step()
+        finally:
+            wp.launch = launch
+    return sorted(((k, v / steps) for k, v in totals.items()), key=lambda kv: -kv[1])
 
 
 def _physics_only(env):
@@ -261,6 +297,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--task", nargs="+", default=["climb", "walk"], help="env scenario: tasks (default: climb walk)")
     p.add_argument("--terrain", nargs="+", default=["flat"],
                    help="stand scenario: flat, climb_grid, climb_eval, walk_grid or a terrain USD path")
+    p.add_argument("--profile", type=int, default=0, metavar="STEPS",
+                   help="env scenario: also time every kernel over STEPS eager steps and print the top ones")
     p.add_argument("--json", type=Path, default=None, help="also write the results to this JSON file")
     args = p.parse_args(argv)
     from kleiyn_newton.cli import init_warp  # noqa: PLC0415
@@ -291,13 +329,16 @@ def main(argv: list[str] | None = None) -> int:
               f"{'standing':>12s} {'vs stand':>8s} {'MiB/world':>9s}  device", flush=True)
         for task in args.task:
             for n in args.worlds:
-                r = bench_env(task, n, args.device, args.steps, args.repeats, args.warmup, sim_overrides)
+                r = bench_env(task, n, args.device, args.steps, args.repeats, args.warmup, sim_overrides,
+                              args.profile)
                 results.append(r)
                 mem = r["env_memory_bytes_per_world"]
                 mem = f"{mem / 2**20:9.3f}" if mem is not None else f"{'-':>9s}"
                 print(f"{task:6s} {n:7d} {r['env_steps_per_s']:12,.0f} {r['env_physics_steps_per_s']:12,.0f} "
                       f"{100 * r['kernel_overhead']:7.1f}% {r['raw_physics_steps_per_s']:12,.0f} "
                       f"{100 * r['overhead_vs_standing']:7.1f}% {mem}  {r['device']}", flush=True)
+                for row in (r["profile_ms_per_step"] or [])[:12]:
+                    print(f"    {row['ms']:8.3f} ms/step  {row['kernel']}", flush=True)
         return _write(results, args.json)
     print(f"{'scenario':10s} {'terrain':18s} {'contacts':8s} {'worlds':>7s} {'env-steps/s':>12s} {'spread':>21s}  device",
           flush=True)

@@ -20,7 +20,7 @@ for step in $steps; do
         run $b --worlds 4096 --terrain flat climb_grid climb_grid_merged walk_grid --sim use_mujoco_contacts=false \
             --json "$out/terrain_newton.json" ;;
     env)  # the full environment step next to raw physics of the same scene
-        run $b --scenario env --task climb walk --worlds 4096 16384 --json "$out/env.json" ;;
+        run $b --scenario env --task climb walk --worlds 4096 16384 --profile 5 --json "$out/env.json" ;;
     train)  # PPO iterations of train.py
         run python -m kleiyn_newton.bench --scenario train --task climb walk --worlds 4096 --iterations 5 \
             --json "$out/train.json" ;;

@@ -17,11 +17,15 @@ def test_bench_scenarios_write_their_tables(tmp_path):
 
     out = tmp_path / "env.json"
     assert bench.main(["--scenario", "env", "--task", "walk", "--worlds", "2", "--steps", "2", "--repeats", "1",
-                       "--warmup", "1", "--device", "cpu", "--json", str(out)]) == 0
+                       "--warmup", "1", "--device", "cpu", "--profile", "1", "--json", str(out)]) == 0
     env = json.loads(out.read_text())[0]
     assert env["env_steps_per_s"] > 0 and env["raw_physics_steps_per_s"] > 0 and env["env_physics_steps_per_s"] > 0
     assert env["kernel_overhead"] == 1 - env["env_steps_per_s"] / env["env_physics_steps_per_s"]
     assert env["overhead_vs_standing"] == 1 - env["env_steps_per_s"] / env["raw_physics_steps_per_s"]
+    profile = env["profile_ms_per_step"]
+    names = [row["kernel"] for row in profile]
+    assert profile[0]["ms"] >= profile[-1]["ms"] > 0 and len(set(names)) == len(names)
+    assert env["graph"]  # the profile ran eagerly, then the graph came back
 
     out = tmp_path / "train.json"
     assert bench.main(["--scenario", "train", "--task", "walk", "--worlds", "2", "--iterations", "1", "--warmup",
