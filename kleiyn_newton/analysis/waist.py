@@ -61,7 +61,7 @@ def evaluate(ckpts: dict[str, Path], args, device: str) -> tuple[list[dict], dic
                 tau = ev.torque_stats(trace, sel)
                 rows.append({"model": model, "wall_width_m": width, "vz_ref_mps": vz,
                              "tracking_score": ev.tracking_score(trace, sel),
-                             **{f"climb_{k}": v for k, v in ev.climb_metrics(trace, sel).items()},
+                             **{f"climb_{key}": v for key, v in ev.climb_metrics(trace, sel).items()},
                              "torque_mean": dict(zip(robot.JOINT_NAMES, tau["mean"].tolist())),
                              "torque_peak": dict(zip(robot.JOINT_NAMES, tau["peak"].tolist()))})
                 if abs(vz - args.vz_trace) < 1e-9:
