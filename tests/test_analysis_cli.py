@@ -1,0 +1,56 @@
+"""The analyses' commands end to end on the CPU with tiny untrained policies: they run from a clean checkout and
+write their figures and tables (the numbers mean nothing here; the GPU runs make them)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+import train  # noqa: E402
+from kleiyn_newton.analysis import curves, rsweep, waist  # noqa: E402
+from kleiyn_newton.cli import UserError  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """One-iteration climbing runs of 4 worlds, with and without the waist."""
+    logdir = tmp_path_factory.mktemp("analysis_runs")
+    for name, extra in (("waist", []), ("no_waist", ["--no-waist"])):
+        assert train.main(["--task", "climb", "--num-envs", "4", "--max-iterations", "1", "--device", "cpu",
+                           "--logdir", str(logdir), "--run-name", name, *extra]) == 0
+    return logdir / "climb"
+
+
+def test_waist_ablation_writes_its_figures_and_table(runs, tmp_path, capsys):
+    out = tmp_path / "docs"
+    assert waist.main(["--waist", str(runs / "waist"), "--no-waist", str(runs / "no_waist"), "--wall-width", "0.9",
+                       "1.0", "--vz", "0.2", "0.4", "--vz-trace", "0.4", "--duration", "0.2", "--num-envs", "2",
+                       "--device", "cpu", "--out", str(out)]) == 0
+    for name in ("waist_tracking.png", "waist_vz.png", "waist_torques.png"):
+        assert (out / name).stat().st_size > 10_000
+    data = json.loads((out / "waist.json").read_text())
+    assert len(data["rows"]) == 2 * 2 * 2  # models x widths x speeds
+    row = data["rows"][0]
+    assert set(row["torque_peak"]) == set(row["torque_mean"]) and len(row["torque_peak"]) == 13
+    assert all(row["torque_peak"][j] >= row["torque_mean"][j] >= 0 for j in row["torque_peak"])
+    assert "| 900 | 0.2 |" in capsys.readouterr().out
+    with pytest.raises(UserError, match="trained with"):  # the models swapped
+        waist.main(["--waist", str(runs / "no_waist"), "--no-waist", str(runs / "waist"), "--wall-width", "0.9",
+                    "--vz", "0.4", "--duration", "0.1", "--num-envs", "1", "--device", "cpu", "--out", str(out)])
+
+
+def test_rsweep_and_curves_write_their_outputs(runs, tmp_path):
+    out = tmp_path / "docs"
+    assert rsweep.main(["--run", f"cgcl={runs / 'waist'}", "--duration", "0.2", "--num-envs", "2", "--device", "cpu",
+                        "--out", str(out)]) == 0
+    data = json.loads((out / "rsweep.json").read_text())
+    assert [r["label"] for r in data["rows"]] == ["cgcl"] and data["rows"][0]["iterations"] == 1
+    assert data["rows"][0]["velocity_error_integral"] >= 0 and (out / "rsweep_z.png").is_file()
+    assert curves.main([str(runs / "waist"), "--out", str(out / "curves.png")]) == 0
+    assert (out / "curves.png").stat().st_size > 10_000
