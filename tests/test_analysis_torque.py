@@ -83,3 +83,11 @@ def test_curve_c_stays_near_the_papers_10_nm_over_the_chimney_distances():
         assert r["tau_max"] == pytest.approx(np.nanmin(column))
         assert 5.0 < r["tau_max"] < 12.0  # paper: "remains around 10 Nm"
         assert r["foot_height"] < 0.0
+
+
+def test_command_writes_the_map_and_the_curve(tmp_path, capsys):
+    assert T.main(["--out", str(tmp_path)]) == 0
+    assert (tmp_path / "torque_map.png").stat().st_size > 10_000
+    lines = (tmp_path / "torque_curve.csv").read_text().splitlines()
+    assert lines[0] == "wall_distance,foot_height,tau_max,collar,hip,knee" and len(lines) > 50
+    assert "paper: about 10 N m" in capsys.readouterr().out
