@@ -18,7 +18,10 @@ for step in $steps; do
         run $b --worlds 1024 4096 16384 --json "$out/stand.json" ;;
     terrain)  # flat ground vs the CGCL grid as meshes (Newton's pipeline): 100 meshes, or merged into one
         run $b --worlds 4096 --terrain flat climb_grid climb_grid_merged walk_grid --sim use_mujoco_contacts=false \
-            --json "$out/terrain_newton.json" ;;
+            --json "$out/terrain_newton.json"
+        # the broad phase: Newton's default tests every robot shape against all 100 terrain meshes (explicit pairs)
+        run $b --worlds 4096 --terrain climb_grid --sim use_mujoco_contacts=false broad_phase=sap \
+            --json "$out/terrain_newton_sap.json" ;;
     env)  # the full environment step next to raw physics of the same scene
         run $b --scenario env --task climb walk --worlds 4096 16384 --profile 5 --json "$out/env.json" ;;
     train)  # PPO iterations of train.py
