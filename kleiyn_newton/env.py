@@ -446,6 +446,11 @@ class KleiynEnv(VecEnv):
         self._t_last_episode, self._t_has_episode = t(b.last_episode), t(b.has_episode)
         self._t_level, self._t_invalid = t(b.level), t(b.invalid)
         self._invalid_total = torch.zeros((), device=self._torch_device)
+        # Newton's pipeline drops contacts past its buffer without a word (SimConfig budgets): the count it found
+        # over the capacity says so (above 1: contacts were lost this step).
+        contacts = self.world.contacts if self.world.collision_pipeline is not None else None
+        self._t_contact_count = None if contacts is None else wp.to_torch(contacts.rigid_contact_count)
+        self._contact_capacity = None if contacts is None else float(max(contacts.rigid_contact_max, 1))
         self._log_names = [f"Episode_Reward/{name}" for name in self.terms] + [
             f"Episode/{name}" for name in ke.EPISODE_STATS
         ]
@@ -485,6 +490,8 @@ class KleiynEnv(VecEnv):
         log = dict(zip(self._log_names, means.unbind()))
         log["Curriculum/level"] = self._t_level.float().mean()
         log["Metrics/invalid_resets_total"] = self._invalid_total.clone()
+        if self._t_contact_count is not None:
+            log["Metrics/contact_buffer_use"] = self._t_contact_count[0].float() / self._contact_capacity
         return log
 
     # -- convenience ------------------------------------------------------------------------------------------------

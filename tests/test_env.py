@@ -442,6 +442,10 @@ def test_rollout_random_actions(task, climb_env, walk_env):
     assert {"Episode/success", "Episode/length_s", "Curriculum/level"} <= set(log)
     assert all(torch.isfinite(v) for v in log.values())
     assert extras["time_outs"].dtype == torch.bool
+    if env.world.collision_pipeline is not None:  # meshes: robots touch the terrain, and no contact was dropped
+        capacity = env.world.contacts.rigid_contact_max
+        assert capacity == N * env.cfg.sim.rigid_contact_max_per_world
+        assert 0.0 < log["Metrics/contact_buffer_use"] <= 1.0
 
 
 def test_zero_copy_and_no_host_reads_in_step(climb_env, monkeypatch):
