@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import platform
 import statistics
 import sys
@@ -299,6 +300,12 @@ def main(argv: list[str] | None = None) -> int:
                    help="stand scenario: flat, climb_grid, climb_eval, walk_grid or a terrain USD path")
     p.add_argument("--profile", type=int, default=0, metavar="STEPS",
                    help="env scenario: also time every kernel over STEPS eager steps and print the top ones")
+    p.add_argument("--mjlab", default=None, metavar="PREFIX",
+                   help="env and train scenarios: also time mjlab's Go1 flat velocity task at the same world counts, "
+                        "in a subprocess whose PYTHONPATH starts with this install prefix of mjlab and its pins")
+    p.add_argument("--mjlab-deps", default=None, metavar="SITE",
+                   help="a site directory whose packages the mjlab subprocess may use too, less its mujoco, "
+                        "mujoco-warp, newton and rsl-rl (e.g. the main install prefix on the GPU machine)")
     p.add_argument("--json", type=Path, default=None, help="also write the results to this JSON file")
     args = p.parse_args(argv)
     from kleiyn_newton.cli import init_warp  # noqa: PLC0415
@@ -323,6 +330,7 @@ def main(argv: list[str] | None = None) -> int:
                 results.append(r)
                 print(f"{task:6s} {n:7d} {r['samples_per_s']:12,.0f} {r['collection_s']:10.3f} {r['update_s']:9.3f} "
                       f"{100 * r['collection_share']:8.1f}%  {r['device']}", flush=True)
+        results += run_mjlab(args, results, train=True)
         return _write(results, args.json)
     if args.scenario == "env":
         print(f"{'task':6s} {'worlds':>7s} {'env-steps/s':>12s} {'its physics':>12s} {'kernels':>8s} "
@@ -339,6 +347,7 @@ def main(argv: list[str] | None = None) -> int:
                       f"{100 * r['overhead_vs_standing']:7.1f}% {mem}  {r['device']}", flush=True)
                 for row in (r["profile_ms_per_step"] or [])[:12]:
                     print(f"    {row['ms']:8.3f} ms/step  {row['kernel']}", flush=True)
+        results += run_mjlab(args, results, train=False)
         return _write(results, args.json)
     print(f"{'scenario':10s} {'terrain':18s} {'contacts':8s} {'worlds':>7s} {'env-steps/s':>12s} {'spread':>21s}  device",
           flush=True)
@@ -352,6 +361,57 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{r['scenario']:10s} {terrain:18s} {contacts:8s} {n:7d} {r['env_steps_per_s']:12,.0f} {spread:>21s}"
                   f"  {r['device']}", flush=True)
     return _write(results, args.json)
+
+
+# Packages of the main install that the mjlab subprocess must not see: mjlab pins other versions of them.
+_MJLAB_SHADOWED = ("mujoco", "mujoco_warp", "newton", "rsl_rl", "rsl_rl_lib")
+
+
+def run_mjlab(args, ours: list[dict], train: bool) -> list[dict]:
+    """mjlab's Go1 flat task at the same world counts, in a subprocess (kleiyn_newton/bench_mjlab.py); its rows,
+    or one row saying why it could not run."""
+    if not args.mjlab:
+        return []
+    import subprocess  # noqa: PLC0415
+    import tempfile  # noqa: PLC0415
+
+    repo = Path(__file__).resolve().parents[1]
+    with tempfile.TemporaryDirectory() as tmp:
+        path = [str(Path(args.mjlab).resolve())]
+        if args.mjlab_deps:  # links to every package of SITE except the shadowed ones
+            deps = Path(tmp) / "deps"
+            deps.mkdir()
+            for entry in Path(args.mjlab_deps).iterdir():
+                stem = entry.name.split("-")[0].split(".")[0]
+                if stem.lower() not in _MJLAB_SHADOWED:
+                    (deps / entry.name).symlink_to(entry.resolve())
+            path.append(str(deps))
+        path.append(str(repo))
+        out = Path(tmp) / "mjlab.json"
+        cmd = [sys.executable, "-m", "kleiyn_newton.bench_mjlab", "--worlds", *map(str, args.worlds), "--steps",
+               str(args.steps), "--repeats", str(args.repeats), "--warmup", str(args.warmup), "--json", str(out)]
+        if train:
+            cmd += ["--iterations", str(args.iterations)]
+        if args.device:
+            cmd += ["--device", args.device]
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(path), "MUJOCO_GL": "disable"}
+        proc = subprocess.run(cmd, env=env, cwd=tmp, capture_output=True, text=True)
+        for line in proc.stdout.splitlines():  # its result lines, not mjlab's manager tables
+            if line.startswith("mjlab "):
+                print(line, flush=True)
+        if proc.returncode != 0 or not out.is_file():
+            why = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+            print(f"mjlab could not run: {why}", flush=True)
+            return [{"scenario": "mjlab", "error": why}]
+        rows = json.loads(out.read_text())
+    if not train:
+        walk = {r["worlds"]: r["env_steps_per_s"] for r in ours if r.get("task") == "walk"}
+        for r in rows:
+            if r["scenario"] == "env" and r["worlds"] in walk:
+                r["walk_over_mjlab"] = walk[r["worlds"]] / r["env_steps_per_s"]
+                print(f"walk env step over mjlab Go1 at {r['worlds']} worlds: {r['walk_over_mjlab']:.2f}x",
+                      flush=True)
+    return [{**r, "scenario": f"mjlab_{r['scenario']}"} for r in rows]
 
 
 def _write(results: list[dict], path: Path | None) -> int:

@@ -40,3 +40,38 @@ def test_bench_rejects_bad_overrides(capsys):
     with pytest.raises(SystemExit):
         bench.main(["--sim", "warp_speed=9"])
     assert "bad override" in capsys.readouterr().err
+
+
+def test_mjlab_stand_ins_serve_import_time_use():
+    """mjlab derives classes from viser's and calls mediapy at import time; the stand-ins must take both."""
+    import abc
+    import sys
+
+    from kleiyn_newton import bench_mjlab
+
+    finder = bench_mjlab._StandInFinder()
+    sys.meta_path.insert(0, finder)
+    try:
+        import mediapy  # noqa: PLC0415
+        import viser.transforms  # noqa: PLC0415
+
+        mediapy.set_ffmpeg("x")  # a call, not an error
+
+        class Scene(viser.transforms.SO3, abc.ABC):  # a stand-in and an abstract base together
+            pass
+
+        assert issubclass(Scene, viser.transforms.SO3)
+    finally:
+        sys.meta_path.remove(finder)
+        for name in [m for m in sys.modules if m.split(".")[0] in bench_mjlab.STAND_INS]:
+            del sys.modules[name]
+
+
+def test_mjlab_comparison_says_why_it_cannot_run(tmp_path, capsys):
+    out = tmp_path / "env.json"
+    assert bench.main(["--scenario", "env", "--task", "walk", "--worlds", "2", "--steps", "1", "--repeats", "1",
+                       "--warmup", "1", "--device", "cpu", "--mjlab", str(tmp_path / "no_mjlab_here"),
+                       "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())
+    assert rows[-1]["scenario"] == "mjlab" and "mjlab" in rows[-1]["error"]
+    assert "mjlab could not run" in capsys.readouterr().out
