@@ -434,6 +434,9 @@ class KleiynEnv(VecEnv):
                 self.c_vel_hi, self.c_tau_lo, self.c_tau_hi, self.c_rated, self.c_collars, self.c_weights,
                 self._dt_scale, cfg.tracking_sigma, cfg.success_height, cfg.low_foot_height,
                 cfg.base_height_target, *out])
+        if cfg.only_positive_rewards:
+            term = self.terms.index("termination") if "termination" in self.terms else -1
+            wp.launch(kw.clip_to_positive, dim=n, inputs=[b.weighted, term, b.reward])
 
     # -- torch side -------------------------------------------------------------------------------------------------
     def _views(self):

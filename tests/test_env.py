@@ -16,6 +16,7 @@ from kleiyn_newton import terrain as T
 from kleiyn_newton.assets.terrain import write_terrain_usd
 from kleiyn_newton.env import CRITIC_LAYOUT, KleiynEnv, policy_layout
 from kleiyn_newton.kernels import control as kc
+from kleiyn_newton.kernels import rewards as kw
 from kleiyn_newton.kernels.rewards import CONTACT_BODIES, PENALIZED
 from kleiyn_newton.tasks import make_config
 from kleiyn_newton.tasks.climb import CLIMB_REWARDS
@@ -147,8 +148,31 @@ def test_climb_reward_terms_match_the_paper(climb_env, seed):
     # Weighted by the paper's weights times the control period; the reward is their sum; episode sums accumulate.
     w = np.array([CLIMB_REWARDS[n] for n in env.terms]) * env.step_dt
     np.testing.assert_allclose(env.buf.weighted.numpy(), raw * w, rtol=1e-5, atol=1e-7)
-    np.testing.assert_allclose(env.buf.reward.numpy(), (raw * w).sum(1), rtol=1e-4, atol=1e-6)
-    np.testing.assert_allclose(env.buf.episode_sums.numpy(), raw * w, rtol=1e-5, atol=1e-7)
+    # legged_gym's only_positive_rewards: the sum without termination clipped at zero, then termination added.
+    term = (raw * w)[:, env.terms.index("termination")]
+    total = (raw * w).sum(1)
+    assert env.cfg.only_positive_rewards and (total - term < 0).any()  # the clip acts on these random states
+    np.testing.assert_allclose(env.buf.reward.numpy(), np.maximum(total - term, 0.0) + term, rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(env.buf.episode_sums.numpy(), raw * w, rtol=1e-5, atol=1e-7)  # terms unclipped
+    env.cfg.only_positive_rewards = False
+    try:
+        env._rewards(load_state(env, s))
+        np.testing.assert_allclose(env.buf.reward.numpy(), total, rtol=1e-4, atol=1e-6)
+    finally:
+        env.cfg.only_positive_rewards = True
+
+
+def test_clip_to_positive_by_hand():
+    # Weighted terms of 3 worlds (termination is term 1): rest +0.3 / -0.5 / -0.2, termination 0 / 0 / -10.
+    weighted = np.array([[0.5, 0.0, -0.2], [-0.3, 0.0, -0.2], [0.1, -10.0, -0.3]], dtype=np.float32)
+    reward = wp.array(weighted.sum(1), dtype=float, device="cpu")
+    wp.launch(kw.clip_to_positive, dim=3, device="cpu",
+              inputs=[wp.array(weighted, dtype=float, device="cpu"), 1, reward])
+    np.testing.assert_allclose(reward.numpy(), [0.3, 0.0, -10.0], atol=1e-6)
+    reward = wp.array(weighted.sum(1), dtype=float, device="cpu")  # no termination term: all of it clipped
+    wp.launch(kw.clip_to_positive, dim=3, device="cpu",
+              inputs=[wp.array(weighted, dtype=float, device="cpu"), -1, reward])
+    np.testing.assert_allclose(reward.numpy(), [0.3, 0.0, 0.0], atol=1e-6)
 
 
 def test_walk_reward_terms(walk_env):

@@ -287,6 +287,17 @@ def walk_rewards(
 
 
 @wp.kernel
+def clip_to_positive(weighted: wp.array2d[float], termination: int, reward: wp.array[float]):
+    """legged_gym's only_positive_rewards: the step's reward without the termination term is clipped at zero, then
+    the termination term is added back (``termination`` < 0: no such term, the whole reward is clipped)."""
+    w = wp.tid()
+    t = float(0.0)
+    if termination >= 0:
+        t = weighted[w, termination]
+    reward[w] = wp.max(reward[w] - t, 0.0) + t
+
+
+@wp.kernel
 def feet_air_time(
     contact_force: wp.array[wp.vec3],
     dt: float,

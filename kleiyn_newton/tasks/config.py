@@ -78,6 +78,11 @@ class EnvConfig:
     command_resample_s: float = 10.0
     rewards: dict[str, float] = field(default_factory=dict)  # term name -> weight
     reward_dt_scale: bool = True  # legged_gym: every weight is multiplied by the control period
+    # legged_gym's only_positive_rewards (its default): each step's reward without the termination term is clipped at
+    # zero, then that term is added. Without it the per-step penalties of just standing (base height, low feet, ...)
+    # outweigh the termination penalty over an episode, and ending it early pays: a CPU probe run (64 worlds) had
+    # learned 0.4 s episodes after 120 iterations.
+    only_positive_rewards: bool = True
     control: ControlConfig = field(default_factory=ControlConfig)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     noise: NoiseConfig = field(default_factory=NoiseConfig)
