@@ -65,8 +65,8 @@ class SimConfig:
     # the CGCL grid at 4096 worlds its estimate is 4.1 M contacts and 186 M triangle pairs (13.6 GB), and the
     # narrow phase runs over the whole buffer every substep. MuJoCo takes at most nconmax contacts per world anyway.
     # Contacts past these budgets are dropped without a warning (the pipeline's check is off: verify_buffers=False);
-    # CPU rollouts with random actions on levels 0 and 9 made the same 12-30 contacts per world with 2048 triangle
-    # pairs as with 100,000.
+    # CPU rollouts with random actions (16 worlds) on levels 0 and 9 made 12-30 contacts per world with 2048
+    # triangle pairs, within the run-to-run spread of the same rollouts with 100,000.
     rigid_contact_max_per_world: int | None = 256
     max_triangle_pairs_per_world: int | None = 2048
 
