@@ -7,7 +7,6 @@ import copy
 import dataclasses
 import json
 import math
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +14,7 @@ import torch
 
 from kleiyn_newton import terrain as T
 from kleiyn_newton.cli import UserError
+from kleiyn_newton.plotting import band, pyplot, save
 from kleiyn_newton.tasks import EnvConfig
 from kleiyn_newton.training import check_compatible, read_checkpoint
 
@@ -207,26 +207,16 @@ def walk_metrics(tr: dict, rows: np.ndarray, command: np.ndarray) -> dict:
 # -- plots ----------------------------------------------------------------------------------------------------------
 
 
-def _band(ax, t, values, alive, label, color):
-    v = np.where(alive, values, np.nan)
-    with warnings.catch_warnings():  # all-NaN time steps (every episode over) give NaN, drawn as a gap
-        warnings.simplefilter("ignore", RuntimeWarning)
-        med = np.nanmedian(v, axis=1)
-        lo, hi = np.nanpercentile(v, 25, axis=1), np.nanpercentile(v, 75, axis=1)
-    ax.plot(t, med, color=color, label=label)
-    ax.fill_between(t, lo, hi, color=color, alpha=0.2, linewidth=0)
-
-
 def plot_climb(groups: list[tuple[str, dict, np.ndarray, float]], path: Path) -> Path:
     """z(t) and v_z(t) (median and interquartile band over episodes) per condition, as the paper's figures."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, (ax_z, ax_v) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
     colors = plt.cm.viridis(np.linspace(0, 0.9, max(1, len(groups))))
     for (label, tr, rows, vz_ref), color in zip(groups, colors):
         t = (np.arange(tr["z"].shape[0]) + 1) * tr["dt"]
         alive = tr["alive"][:, rows]
-        _band(ax_z, t, tr["z"][:, rows], alive, label, color)
-        _band(ax_v, t, tr["vz"][:, rows], alive, label, color)
+        band(ax_z, t, tr["z"][:, rows], alive, label, color)
+        band(ax_v, t, tr["vz"][:, rows], alive, label, color)
         ax_v.axhline(vz_ref, color=color, linestyle=":", linewidth=1)
     ax_z.axhline(3.0, color="k", linestyle="--", linewidth=0.8)
     ax_z.set_ylabel("waist height z [m]")
@@ -235,38 +225,22 @@ def plot_climb(groups: list[tuple[str, dict, np.ndarray, float]], path: Path) ->
     ax_z.legend(fontsize=8, loc="upper left")
     ax_z.grid(alpha=0.3)
     ax_v.grid(alpha=0.3)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def plot_walk(groups: list[tuple[str, dict, np.ndarray, np.ndarray]], path: Path) -> Path:
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 4))
     colors = plt.cm.viridis(np.linspace(0, 0.9, max(1, len(groups))))
     for (label, tr, rows, command), color in zip(groups, colors):
         t = (np.arange(tr["vx"].shape[0]) + 1) * tr["dt"]
-        _band(ax, t, tr["vx"][:, rows], tr["alive"][:, rows], f"actual, {label}", color)
+        band(ax, t, tr["vx"][:, rows], tr["alive"][:, rows], f"actual, {label}", color)
         ax.axhline(command[rows[0], 0], color=color, linestyle=":", linewidth=1.2, label=f"commanded, {label}")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("forward velocity v_x [m/s]")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    return _save(fig, path)
-
-
-def _pyplot():
-    import matplotlib  # noqa: PLC0415
-
-    matplotlib.use("Agg")  # files only, no display needed
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
-    return plt
-
-
-def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    _pyplot().close(fig)
-    return path
+    return save(fig, path)
 
 
 # -- recording and export -------------------------------------------------------------------------------------------

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from kleiyn_newton.cli import ArgumentParser, UserError, run_main
+from kleiyn_newton.plotting import pyplot, save
 
 PANELS = {  # title -> scalar tags drawn in it
     "climb": {
@@ -73,11 +74,7 @@ def smooth(values: np.ndarray, window: int) -> np.ndarray:
 
 
 def plot(run_dir: Path, out: Path, task: str | None = None, window: int = 20) -> Path:
-    import matplotlib  # noqa: PLC0415
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
+    plt = pyplot()
     scalars = read_scalars(run_dir)
     task = task or ("walk" if "Episode/distance" in scalars and "Episode/climb_speed" not in scalars else "climb")
     panels = PANELS[task]
@@ -97,11 +94,7 @@ def plot(run_dir: Path, out: Path, task: str | None = None, window: int = 20) ->
         steps, hours = training_hours(scalars)
         fig.suptitle(f"{run_dir.name}: {steps[-1] + 1} iterations, {hours[-1] * 60:.1f} min of training "
                      f"(collection + update; smoothed over {window} iterations)", fontsize=11)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save(fig, out, dpi=110)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -26,6 +26,7 @@ import numpy as np
 
 from kleiyn_newton import robot as R
 from kleiyn_newton.cli import ArgumentParser, UserError, run_main
+from kleiyn_newton.plotting import pyplot, save
 
 LEG = "FL"  # the front-left leg bracing the front (+x) wall; the others are its mirror images
 LEG_JOINTS = tuple(f"{LEG}_{kind}" for kind in R.LEG_JOINT_KINDS)  # collar, hip, knee
@@ -141,12 +142,7 @@ def chimney_wall_distance(width: float) -> float:
 
 
 def plot(tmap: TorqueMap, path: Path, mass: float, friction: float) -> Path:
-    import matplotlib  # noqa: PLC0415
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
-    fig, ax = plt.subplots(figsize=(7.5, 5.5), dpi=120)
+    fig, ax = pyplot().subplots(figsize=(7.5, 5.5), dpi=120)
     peak = R.AK70_10.peak_torque
     mesh = ax.pcolormesh(tmap.wall_distance, tmap.foot_height, tmap.tau_max, shading="nearest", cmap="viridis",
                          vmin=0.0, vmax=peak)
@@ -166,11 +162,7 @@ def plot(tmap: TorqueMap, path: Path, mass: float, friction: float) -> Path:
     ax.set_title(f"Bracing torque of one leg: {mass:g} kg on 4 feet, friction {friction:g} (grey: unreachable)")
     ax.set_facecolor("0.5")
     ax.legend(loc="lower right")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def write_curve(rows: list[dict], path: Path) -> Path:

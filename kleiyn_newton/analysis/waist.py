@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from kleiyn_newton.cli import ArgumentParser, UserError, init_warp, run_main
+from kleiyn_newton.plotting import band, pyplot, save
 
 PAPER = "paper: the waist model scores higher on every wall, more so on narrower walls"
 MODELS = ("waist", "no_waist")
@@ -71,9 +72,7 @@ def evaluate(ckpts: dict[str, Path], args, device: str) -> tuple[list[dict], dic
 
 
 def plot_tracking(rows: list[dict], widths, speeds, path: Path) -> Path:
-    from kleiyn_newton.evaluation import _pyplot, _save  # noqa: PLC0415
-
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(widths), figsize=(3.2 * len(widths), 3.4), sharey=True)
     axes = np.atleast_1d(axes)
     bar = 0.38
@@ -88,13 +87,11 @@ def plot_tracking(rows: list[dict], widths, speeds, path: Path) -> Path:
         ax.grid(axis="y", alpha=0.3)
     axes[0].set_ylabel("tracking score")
     axes[0].legend(fontsize=8)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def plot_vz(traces: dict, widths, vz_ref: float, path: Path) -> Path:
-    from kleiyn_newton.evaluation import _band, _pyplot, _save  # noqa: PLC0415
-
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(len(widths), 1, figsize=(8, 2.2 * len(widths)), sharex=True)
     axes = np.atleast_1d(axes)
     for ax, width in zip(axes, widths):
@@ -102,7 +99,7 @@ def plot_vz(traces: dict, widths, vz_ref: float, path: Path) -> Path:
             if (model, width) in traces:
                 tr, sel = traces[(model, width)]
                 t = (np.arange(tr["vz"].shape[0]) + 1) * tr["dt"]
-                _band(ax, t, tr["vz"][:, sel], tr["alive"][:, sel], model.replace("_", " "), color)
+                band(ax, t, tr["vz"][:, sel], tr["alive"][:, sel], model.replace("_", " "), color)
                 # One episode as well: the median hides the spikes of single steps.
                 ax.plot(t, np.where(tr["alive"][:, sel[0]], tr["vz"][:, sel[0]], np.nan), color=color, lw=0.6,
                         alpha=0.7)
@@ -112,14 +109,12 @@ def plot_vz(traces: dict, widths, vz_ref: float, path: Path) -> Path:
     axes[0].legend(fontsize=8)
     axes[0].set_title(f"v_z(t) at v_z_ref = {vz_ref} m/s (median, quartiles, and one episode)")
     axes[-1].set_xlabel("time [s]")
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def plot_torques(rows: list[dict], widths, path: Path) -> Path:
     from kleiyn_newton import robot  # noqa: PLC0415
-    from kleiyn_newton.evaluation import _pyplot, _save  # noqa: PLC0415
-
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(widths), figsize=(3.6 * len(widths), 3.6), sharey=True)
     axes = np.atleast_1d(axes)
     kinds = ("collar", "hip", "knee", "waist")
@@ -134,7 +129,7 @@ def plot_torques(rows: list[dict], widths, path: Path) -> Path:
         ax.grid(axis="y", alpha=0.3)
     axes[0].set_ylabel("mean |tau| [N m] (joints of a kind, all speeds)")
     axes[0].legend(fontsize=8)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def markdown(rows: list[dict], widths, speeds) -> str:
