@@ -128,16 +128,14 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
     same scene: a separate world at the same cells, MuJoCo's PD holding every robot in its default pose."""
     import torch  # noqa: PLC0415
 
-    from kleiyn_newton.env import KleiynEnv, resolve_terrain  # noqa: PLC0415
-    from kleiyn_newton.tasks import make_config  # noqa: PLC0415
+    from kleiyn_newton.env import resolve_terrain  # noqa: PLC0415
     from kleiyn_newton.world import World, resolve_device  # noqa: PLC0415
 
     dev = resolve_device(device)
     mem0 = device_memory_used(dev)
     t0 = time.perf_counter()
-    cfg = make_config(task, num_envs=num_worlds)
-    cfg.sim = dataclasses.replace(cfg.sim, **(sim or {}))
-    env = KleiynEnv(cfg, str(dev))
+    env = _task_env(task, num_worlds, dev, sim)
+    cfg = env.cfg
     build_s = time.perf_counter() - t0
     mem1 = device_memory_used(dev)
     actions = torch.zeros(num_worlds, env.num_actions, device=env.device)
@@ -225,59 +223,75 @@ def _physics_only(env):
     return lambda: wp.capture_launch(capture.graph)
 
 
-def bench_train(task: str, num_worlds: int, device: str | None, iterations: int, warmup: int,
-                sim: dict | None = None) -> dict:
-    """train.py's PPO iteration (rsl-rl runner, default config): rollout collection and the update, timed
-    separately with device synchronisation, as samples (control steps x worlds) per second."""
-    import torch  # noqa: PLC0415
-
+def _task_env(task: str, num_worlds: int, dev, sim: dict | None):
+    """A task's environment with its default config, ``sim`` overrides on top."""
     from kleiyn_newton.env import KleiynEnv  # noqa: PLC0415
     from kleiyn_newton.tasks import make_config  # noqa: PLC0415
-    from kleiyn_newton.training import Runner, default_train_cfg  # noqa: PLC0415
-    from kleiyn_newton.world import resolve_device  # noqa: PLC0415
 
-    dev = resolve_device(device)
-    env_cfg = make_config(task, num_envs=num_worlds)
-    env_cfg.sim = dataclasses.replace(env_cfg.sim, **(sim or {}))
-    env = KleiynEnv(env_cfg, str(dev))
-    cfg = default_train_cfg(task)
-    runner = Runner(env, cfg, None, env.device, meta={})
-    alg, steps = runner.alg, cfg["num_steps_per_env"]
-    obs = env.get_observations()
+    cfg = make_config(task, num_envs=num_worlds)
+    cfg.sim = dataclasses.replace(cfg.sim, **(sim or {}))
+    return KleiynEnv(cfg, str(dev))
+
+
+def time_ppo(alg, env, obs, steps_per_env: int, iterations: int, warmup: int, device) -> tuple[list[float], list[float]]:
+    """Seconds of rollout collection and of the update for each timed PPO iteration of an rsl-rl algorithm on a
+    VecEnv (the runner's loop without its logging), with device synchronisation; also used for mjlab's task."""
+    import torch  # noqa: PLC0415
+
     alg.train_mode()
     collect, learn = [], []
     for it in range(warmup + iterations):
-        wp.synchronize_device(dev)
+        wp.synchronize_device(device)
         t0 = time.perf_counter()
         with torch.inference_mode():
-            for _ in range(steps):
-                actions = alg.act(obs)
-                obs, rewards, dones, extras = env.step(actions)
+            for _ in range(steps_per_env):
+                obs, rewards, dones, extras = env.step(alg.act(obs))
                 alg.process_env_step(obs, rewards, dones, extras)
             alg.compute_returns(obs)
-        wp.synchronize_device(dev)
+        wp.synchronize_device(device)
         t1 = time.perf_counter()
         alg.update()
-        wp.synchronize_device(dev)
-        t2 = time.perf_counter()
+        wp.synchronize_device(device)
         if it >= warmup:
             collect.append(t1 - t0)
-            learn.append(t2 - t1)
-    per_it = [c + u for c, u in zip(collect, learn)]
+            learn.append(time.perf_counter() - t1)
+    return collect, learn
+
+
+def train_row(task: str, num_worlds: int, steps_per_env: int, collect: list[float], learn: list[float],
+              device: str) -> dict:
+    samples = steps_per_env * num_worlds
+    rates = [samples / (c + u) for c, u in zip(collect, learn)]
     c, u = statistics.median(collect), statistics.median(learn)
     return {
         "scenario": "train",
         "task": task,
         "worlds": num_worlds,
-        "samples_per_iteration": steps * num_worlds,
-        "samples_per_s": statistics.median(steps * num_worlds / t for t in per_it),
-        "samples_per_s_min": min(steps * num_worlds / t for t in per_it),
-        "samples_per_s_max": max(steps * num_worlds / t for t in per_it),
+        "samples_per_iteration": samples,
+        "samples_per_s": statistics.median(rates),
+        "samples_per_s_min": min(rates),
+        "samples_per_s_max": max(rates),
         "collection_s": c,
         "update_s": u,
         "collection_share": c / (c + u),
-        "device": device_name(dev),
+        "device": device,
     }
+
+
+def bench_train(task: str, num_worlds: int, device: str | None, iterations: int, warmup: int,
+                sim: dict | None = None) -> dict:
+    """train.py's PPO iteration (rsl-rl runner, default config): rollout collection and the update, timed
+    separately with device synchronisation, as samples (control steps x worlds) per second."""
+    from kleiyn_newton.training import Runner, default_train_cfg  # noqa: PLC0415
+    from kleiyn_newton.world import resolve_device  # noqa: PLC0415
+
+    dev = resolve_device(device)
+    env = _task_env(task, num_worlds, dev, sim)
+    cfg = default_train_cfg(task)
+    runner = Runner(env, cfg, None, env.device, meta={})
+    steps = cfg["num_steps_per_env"]
+    collect, learn = time_ppo(runner.alg, env, env.get_observations(), steps, iterations, warmup, dev)
+    return train_row(task, num_worlds, steps, collect, learn, device_name(dev))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -74,13 +74,6 @@ class _StandInFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         pass
 
 
-def _sync(device: str):
-    import torch  # noqa: PLC0415
-
-    if device.startswith("cuda"):
-        torch.cuda.synchronize(device)
-
-
 def make_env(num_worlds: int, device: str):
     import mjlab.tasks  # noqa: F401, PLC0415  (registers the tasks)
     import warp as wp  # noqa: PLC0415
@@ -98,65 +91,36 @@ def make_env(num_worlds: int, device: str):
 
 def bench_env(num_worlds: int, device: str, steps: int, repeats: int, warmup: int) -> dict:
     import torch  # noqa: PLC0415
+    import warp as wp  # noqa: PLC0415
+
+    from kleiyn_newton.bench import device_name, time_steps  # noqa: PLC0415
 
     t0 = time.perf_counter()
     env, _, env_cfg = make_env(num_worlds, device)
     build_s = time.perf_counter() - t0
     actions = torch.zeros(num_worlds, env.num_actions, device=device)
-    for _ in range(warmup):
-        env.step(actions.normal_())
-    _sync(device)
-    rates = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            env.step(actions.normal_())
-        _sync(device)
-        rates.append(num_worlds * steps / (time.perf_counter() - t0))
+    rates = [num_worlds / s for s in time_steps(lambda: env.step(actions.normal_()), device, steps, repeats, warmup)]
     env.close()
     return {"scenario": "env", "task": TASK, "worlds": num_worlds, "env_steps_per_s": statistics.median(rates),
             "env_steps_per_s_min": min(rates), "env_steps_per_s_max": max(rates), "build_s": build_s,
-            "decimation": getattr(env_cfg, "decimation", None), "device": _device_name(device)}
+            "decimation": getattr(env_cfg, "decimation", None), "device": device_name(wp.get_device(device))}
 
 
 def bench_train(num_worlds: int, device: str, iterations: int, warmup: int) -> dict:
-    import torch  # noqa: PLC0415
+    import warp as wp  # noqa: PLC0415
     from mjlab.rl import MjlabOnPolicyRunner  # noqa: PLC0415
+
+    from kleiyn_newton.bench import device_name, time_ppo, train_row  # noqa: PLC0415
 
     env, rl_cfg, _ = make_env(num_worlds, device)
     cfg = dataclasses.asdict(rl_cfg)
     with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints both models
         runner = MjlabOnPolicyRunner(env, cfg, None, device)
-    alg, steps = runner.alg, cfg["num_steps_per_env"]
+    steps = cfg["num_steps_per_env"]
     obs = env.get_observations().to(device)
-    alg.train_mode()
-    collect, learn = [], []
-    for it in range(warmup + iterations):
-        _sync(device)
-        t0 = time.perf_counter()
-        with torch.inference_mode():
-            for _ in range(steps):
-                obs, rewards, dones, extras = env.step(alg.act(obs))
-                alg.process_env_step(obs, rewards, dones, extras)
-            alg.compute_returns(obs)
-        _sync(device)
-        t1 = time.perf_counter()
-        alg.update()
-        _sync(device)
-        if it >= warmup:
-            collect.append(t1 - t0)
-            learn.append(time.perf_counter() - t1)
+    collect, learn = time_ppo(runner.alg, env, obs, steps, iterations, warmup, device)
     env.close()
-    c, u = statistics.median(collect), statistics.median(learn)
-    return {"scenario": "train", "task": TASK, "worlds": num_worlds, "samples_per_iteration": steps * num_worlds,
-            "samples_per_s": steps * num_worlds / (c + u), "collection_s": c, "update_s": u,
-            "collection_share": c / (c + u), "device": _device_name(device)}
-
-
-def _device_name(device: str) -> str:
-    import torch  # noqa: PLC0415
-
-    return torch.cuda.get_device_name(device) if device.startswith("cuda") else "CPU"
+    return train_row(TASK, num_worlds, steps, collect, learn, device_name(wp.get_device(device)))
 
 
 def main(argv: list[str] | None = None) -> int:
