@@ -79,9 +79,9 @@ class EnvConfig:
     rewards: dict[str, float] = field(default_factory=dict)  # term name -> weight
     reward_dt_scale: bool = True  # legged_gym: every weight is multiplied by the control period
     # legged_gym's only_positive_rewards (its default): each step's reward without the termination term is clipped at
-    # zero, then that term is added. Without it the per-step penalties of just standing (base height, low feet, ...)
-    # outweigh the termination penalty over an episode, and ending it early pays: a CPU probe run (64 worlds) had
-    # learned 0.4 s episodes after 120 iterations.
+    # zero, then that term is added. Without it an early policy's per-step penalties (about 0.3 a step) soon outweigh
+    # the termination penalty (10), and ending the episode pays: a CPU probe run (64 worlds) had learned 0.4 s
+    # episodes after 120 iterations (docs/training.md).
     only_positive_rewards: bool = True
     control: ControlConfig = field(default_factory=ControlConfig)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
