@@ -59,13 +59,14 @@ class SimConfig:
     broad_phase: str | None = None  # Newton's pipeline only: "explicit" (its default), "sap" or "nxn"
     # Newton's pipeline only: shapes closer than this count as in contact. Newton's default, 0.1 m, turned every link
     # within 10 cm of a wall or floor into contacts: 200 per world for robots standing across the CGCL grid against
-    # 55 with 2 cm (CPU, 8 worlds), and the step took 60 % longer. At 5 ms substeps a foot moving 2 m/s advances 1 cm.
+    # 55 with 2 cm (a throwaway CPU probe, 8 worlds), and the step took 60 % longer. At 5 ms substeps a foot moving
+    # 2 m/s advances 1 cm.
     contact_gap: float = 0.02
     # Newton's pipeline only: buffer sizes per world (times the world count); None lets Newton estimate them. For
     # the CGCL grid at 4096 worlds its estimate is 4.1 M contacts and 186 M triangle pairs (13.6 GB), and the
     # narrow phase runs over the whole buffer every substep. MuJoCo takes at most nconmax contacts per world anyway.
-    # Contacts past these budgets are dropped without a warning (the pipeline's check is off: verify_buffers=False);
-    # CPU rollouts with random actions (16 worlds) on levels 0 and 9 made 12-30 contacts per world with 2048
+    # Contacts past these budgets are dropped without a warning (the pipeline's check is off: verify_buffers=False).
+    # Throwaway CPU rollouts with random actions (16 worlds) on levels 0 and 9 made 12-30 contacts per world with 2048
     # triangle pairs, within the run-to-run spread of the same rollouts with 100,000.
     rigid_contact_max_per_world: int | None = 256
     max_triangle_pairs_per_world: int | None = 2048
