@@ -258,6 +258,7 @@ class KleiynEnv(VecEnv):
         self.c_slot_joint = arr(idx.spec_joint_dof, int)
         self.c_feet = arr(idx.foot_bodies, int)
         weights = np.array([cfg.rewards.get(name, 0.0) for name in self.terms])
+        self.c_base_weights = arr(weights)  # as configured; c_weights: as applied (the penalty ramp scales them)
         self.c_weights = arr(weights)
         lo = [cfg.commands[c][0] for c in self.command_names] + [0.0] * (3 - len(self.command_names))
         hi = [cfg.commands[c][1] for c in self.command_names] + [0.0] * (3 - len(self.command_names))
@@ -421,6 +422,11 @@ class KleiynEnv(VecEnv):
     def _rewards(self, contact_force):
         cfg, b, n = self.cfg, self.buf, self.num_envs
         out = [b.raw, b.weighted, b.episode_sums, b.reward]
+        term = self.terms.index("termination") if "termination" in self.terms else -1
+        if cfg.penalty_ramp_steps > 0:
+            wp.launch(kw.ramp_penalties, dim=len(self.terms), inputs=[
+                self.c_base_weights, term, b.global_step, cfg.penalty_ramp_start, cfg.penalty_ramp_steps,
+                self.c_weights])
         if self._walk:
             wp.launch(kw.walk_rewards, dim=n, inputs=[
                 b.lin_vel_b, b.ang_vel_b, b.gravity_b, b.joint_pos, b.joint_acc, b.torque, b.clipped,
@@ -435,7 +441,6 @@ class KleiynEnv(VecEnv):
                 self._dt_scale, cfg.tracking_sigma, cfg.success_height, cfg.low_foot_height,
                 cfg.base_height_target, *out])
         if cfg.only_positive_rewards:
-            term = self.terms.index("termination") if "termination" in self.terms else -1
             wp.launch(kw.clip_to_positive, dim=n, inputs=[b.weighted, term, b.reward])
 
     # -- torch side -------------------------------------------------------------------------------------------------
@@ -448,6 +453,7 @@ class KleiynEnv(VecEnv):
         self._t_episode_length = t(b.episode_length)
         self._t_last_episode, self._t_has_episode = t(b.last_episode), t(b.has_episode)
         self._t_level, self._t_invalid = t(b.level), t(b.invalid)
+        self._t_global_step = t(b.global_step)
         self._invalid_total = torch.zeros((), device=self._torch_device)
         # Newton's pipeline drops contacts past its buffer without a word (SimConfig budgets): the count it found
         # over the capacity says so (above 1: contacts were lost this step).
@@ -492,10 +498,46 @@ class KleiynEnv(VecEnv):
         means = (self._t_last_episode * has[:, None]).sum(0) / has.sum().clamp(min=1.0)
         log = dict(zip(self._log_names, means.unbind()))
         log["Curriculum/level"] = self._t_level.float().mean()
+        if self.cfg.penalty_ramp_steps > 0:
+            log["Curriculum/penalty_scale"] = self._penalty_scale()
         log["Metrics/invalid_resets_total"] = self._invalid_total.clone()
         if self._t_contact_count is not None:
             log["Metrics/contact_buffer_use"] = self._t_contact_count[0].float() / self._contact_capacity
         return log
+
+    # -- what a resumed run keeps ----------------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        """The environment's part of a checkpoint: the step counter (the curriculum schedule and the penalty ramp
+        follow it) and every world's curriculum level, so that a run trained in chunks goes on where it stopped."""
+        return {"global_step": int(self.buf.global_step.numpy()[0]),
+                "level": torch.from_numpy(self.buf.level.numpy().copy())}
+
+    def load_state_dict(self, state: dict) -> bool:
+        """Continue from ``state_dict()``. The step counter always; the levels only for the same number of worlds
+        (returns whether they were restored): every world then starts a new episode at a cell of its saved level,
+        in its current column."""
+        b = self.buf
+        b.global_step.assign(np.array([int(state["global_step"])], dtype=np.int32))
+        level = np.asarray(state["level"], dtype=np.int32)
+        if level.shape != (self.num_envs,):
+            return False
+        level = np.clip(level, 0, self.table.num_levels - 1)
+        columns = b.cell.numpy() % self.table.num_columns
+        with wp.ScopedDevice(self.world.device):
+            b.level.assign(level)
+            b.cell.assign((level * self.table.num_columns + columns).astype(np.int32))
+            b.reset.fill_(True)
+            b.reset_world_mask.assign(np.arange(self.num_envs + 1) < self.num_envs)  # the last entry: world -1
+            self._reset_masked()
+            self._first_observation()
+            b.reset.zero_()
+            b.reset_world_mask.zero_()
+        return True
+
+    def _penalty_scale(self) -> torch.Tensor:
+        """The factor the penalty ramp applies at this step (a device scalar)."""
+        frac = (self._t_global_step[0].float() / self.cfg.penalty_ramp_steps).clamp(max=1.0)
+        return self.cfg.penalty_ramp_start + (1.0 - self.cfg.penalty_ramp_start) * frac
 
     # -- convenience ------------------------------------------------------------------------------------------------
     def term_view(self, name: str) -> torch.Tensor:

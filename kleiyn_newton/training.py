@@ -279,6 +279,7 @@ class Runner(OnPolicyRunner):
     def save(self, path: str, infos: dict | None = None) -> None:
         saved = self.alg.save()
         saved["iter"] = self.current_learning_iteration
+        saved["env_state"] = self.env.state_dict()
         saved["infos"] = {**(infos or {}), "kleiyn": self.meta}
         tmp = f"{path}.tmp"
         torch.save(saved, tmp)
@@ -290,6 +291,8 @@ class Runner(OnPolicyRunner):
         data = read_checkpoint(path)
         check_compatible(data, self.env, path)
         self.alg.load(data, None, True)
+        if "env_state" in data and not self.env.load_state_dict(data["env_state"]):
+            print(f"note: {path} was trained with another world count; curriculum levels start afresh", flush=True)
         self.current_learning_iteration = int(data.get("iter", 0)) + 1
         return self.current_learning_iteration
 

@@ -65,6 +65,8 @@ def test_resume_advances_the_iteration_count(trained):
     # The normaliser kept learning from where it was (its sample count only grows).
     count = lambda d: float(d["actor_state_dict"]["obs_normalizer.count"])  # noqa: E731
     assert count(resumed) > count(original)
+    # The environment's step counter went on from the first chunk's (curriculum schedule, penalty ramp).
+    assert resumed["env_state"]["global_step"] > original["env_state"]["global_step"] > 0
 
 
 def test_play_writes_metrics_plots_recording_and_a_matching_export(trained, tmp_path):

@@ -175,6 +175,32 @@ def test_clip_to_positive_by_hand():
     np.testing.assert_allclose(reward.numpy(), [0.3, 0.0, 0.0], atol=1e-6)
 
 
+def test_penalty_ramp_by_hand():
+    # Weights: a positive term, two penalties, the termination (index 2) and another positive one.
+    base = np.array([3.0, -1.0, -500.0, -10.0, 0.05], dtype=np.float32)
+    start, ramp = 0.1, 100
+    for step in (0, 50, 100, 400):
+        out = wp.zeros(5, dtype=float, device="cpu")
+        wp.launch(kw.ramp_penalties, dim=5, device="cpu", inputs=[
+            wp.array(base, dtype=float, device="cpu"), 2, wp.array([step], dtype=int, device="cpu"), start, ramp,
+            out])
+        scale = start + (1.0 - start) * min(step / ramp, 1.0)
+        np.testing.assert_allclose(out.numpy(), [3.0, -1.0 * scale, -500.0, -10.0 * scale, 0.05], rtol=1e-6)
+
+
+def test_penalty_ramp_in_the_env(small_climb_terrain):
+    cfg = climb_config(small_climb_terrain, penalty_ramp_steps=40, penalty_ramp_start=0.2)
+    env = KleiynEnv(cfg, "cpu")
+    env.buf.global_step.assign(np.array([10], dtype=np.int32))  # a quarter of the way: 0.2 + 0.8 / 4 = 0.4
+    env.step(torch.zeros(N, env.num_actions))
+    w = np.array([CLIMB_REWARDS[n] for n in env.terms])
+    scaled = np.where((w < 0) & (np.array(env.terms) != "termination"), 0.4 * w, w)
+    np.testing.assert_allclose(env.c_weights.numpy(), scaled, rtol=1e-6)
+    raw = env.buf.raw.numpy()
+    np.testing.assert_allclose(env.buf.weighted.numpy(), raw * scaled * env.step_dt, rtol=1e-5, atol=1e-7)
+    assert float(env._log()["Curriculum/penalty_scale"]) == pytest.approx(0.2 + 0.8 * 11 / 40)  # after the step
+
+
 def test_walk_reward_terms(walk_env):
     env = walk_env
     rng = np.random.default_rng(5)
@@ -373,10 +399,36 @@ def test_curriculum_promotes_and_demotes(climb_env):
     assert levels.tolist() == [2, 2, 0, 0]
     # Columns are drawn at random: over many resets, both widths appear.
     seen = set()
-    for _ in range(8):
+    for step in range(8):
+        env.buf.global_step.assign(np.array([step], dtype=np.int32))  # the draw is seeded by world and step
         seen |= set(_curriculum_case(env, [0] * N, [1.2] * N, [1] * N)[1] % t.num_columns)
     assert seen == {0, 1}
     env.buf.reset.zero_()
+
+
+def test_env_state_round_trip(climb_env):
+    """What a resumed chunk restores: the step counter and each world's level, with the world moved to a cell of
+    that level (same column) and a fresh episode there."""
+    env, t, b = climb_env, climb_env.table, climb_env.buf
+    saved = {"global_step": 123, "level": torch.tensor([2, 1, 0, 2])}
+    columns = b.cell.numpy() % t.num_columns
+    b.episode_length.assign(np.full(N, 7, dtype=np.int32))
+    assert env.load_state_dict(saved)
+    assert int(b.global_step.numpy()[0]) == 123
+    assert b.level.numpy().tolist() == [2, 1, 0, 2]
+    cells = b.cell.numpy()
+    assert np.all(t.level[cells] == [2, 1, 0, 2]) and np.all(cells % t.num_columns == columns)
+    assert np.all(b.episode_length.numpy() == 0)
+    root = env.world.joint_q()[:, :3]
+    # Standing in its new cell: within the cell's walls (x) and near its origin along the walls (y).
+    assert np.all(np.abs(root[:, 0] - t.origins[cells, 0]) < t.params["width"][cells] / 2)
+    assert np.all(np.abs(root[:, 1] - t.origins[cells, 1]) < 0.2)
+    state = env.state_dict()
+    assert state["global_step"] == 123 and state["level"].tolist() == [2, 1, 0, 2]
+    # Another world count: only the counter is taken.
+    assert not env.load_state_dict({"global_step": 5, "level": torch.zeros(N + 1, dtype=torch.int32)})
+    assert int(b.global_step.numpy()[0]) == 5 and b.level.numpy().tolist() == [2, 1, 0, 2]
+    env.load_state_dict({"global_step": 0, "level": torch.zeros(N, dtype=torch.int32)})  # as the other tests expect
 
 
 def test_schedule_and_fixed_curriculum(small_climb_terrain):
@@ -454,6 +506,8 @@ def test_rollout_random_actions(task, climb_env, walk_env):
     env = climb_env if task == "climb" else walk_env
     obs = env.get_observations()
     assert obs["policy"].shape == (N, 33 if task == "climb" else 35) and obs["critic"].shape == (N, 58)
+    # Half the worlds 50 steps before their time limit: episodes end within the rollout whether or not any falls.
+    env.episode_length_buf = torch.tensor([env.max_episode_length - 50, 0] * (N // 2))
     finished = 0
     for _ in range(100):
         obs, rew, done, extras = env.step(torch.randn(N, env.num_actions))
@@ -461,7 +515,7 @@ def test_rollout_random_actions(task, climb_env, walk_env):
         assert torch.isfinite(rew).all() and rew.shape == (N,) and done.shape == (N,)
         finished += int(done.sum())
     log = extras["log"]
-    assert finished > 0  # random actions fall
+    assert finished >= N // 2
     assert all(f"Episode_Reward/{t}" in log for t in env.terms)
     assert {"Episode/success", "Episode/length_s", "Curriculum/level"} <= set(log)
     assert all(torch.isfinite(v) for v in log.values())

@@ -298,6 +298,25 @@ def clip_to_positive(weighted: wp.array2d[float], termination: int, reward: wp.a
 
 
 @wp.kernel
+def ramp_penalties(
+    base: wp.array[float],
+    termination: int,
+    global_step: wp.array[int],
+    start: float,
+    ramp_steps: int,
+    weights: wp.array[float],
+):
+    """A reward curriculum: every penalty (a negative weight other than the termination term's) is scaled from
+    ``start`` up to 1 linearly over the first ``ramp_steps`` control steps; the other weights stay as given."""
+    k = wp.tid()
+    wk = base[k]
+    if wk < 0.0 and k != termination:
+        frac = wp.min(float(global_step[0]) / float(ramp_steps), 1.0)
+        wk = wk * (start + (1.0 - start) * frac)
+    weights[k] = wk
+
+
+@wp.kernel
 def feet_air_time(
     contact_force: wp.array[wp.vec3],
     dt: float,

@@ -83,6 +83,11 @@ class EnvConfig:
     # the termination penalty (10), and ending the episode pays: a CPU probe run (64 worlds) had learned 0.4 s
     # episodes after 120 iterations (docs/training.md).
     only_positive_rewards: bool = True
+    # A reward curriculum (off at 0): the penalties start at penalty_ramp_start of their weight and reach it after
+    # penalty_ramp_steps control steps, so that early exploration's penalties do not clip every step's reward to
+    # zero (CPU probes: docs/training.md). Termination and the positive terms keep their weights throughout.
+    penalty_ramp_steps: int = 0
+    penalty_ramp_start: float = 0.1
     control: ControlConfig = field(default_factory=ControlConfig)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     noise: NoiseConfig = field(default_factory=NoiseConfig)
