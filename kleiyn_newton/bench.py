@@ -109,8 +109,19 @@ def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, w
         "env_steps_per_s_min": rates[0],
         "env_steps_per_s_max": rates[-1],
         "build_and_capture_s": build_s,
+        "contacts_per_world": contacts_per_world(world),
         "device": device_name(world.device),
     }
+
+
+def contacts_per_world(world) -> float:
+    """Contacts at the last step, per world: Newton's pipeline's count, or MuJoCo's own (its solver's cost grows
+    with them, which is what separates a robot between walls from one on a plane)."""
+    if world.collision_pipeline is not None:
+        count = world.contacts.rigid_contact_count.numpy()[0]
+    else:
+        count = world.solver.mjw_data.nacon.numpy()[0]
+    return float(count) / world.num_worlds
 
 
 def device_memory_used(device) -> int | None:
@@ -176,6 +187,7 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
         "kernel_overhead": 1.0 - env_rate / physics_rate,  # share of the env step spent in the task's kernels
         "overhead_vs_standing": 1.0 - env_rate / raw_rate,  # also counts the physics of moving, falling robots
         "env_memory_bytes_per_world": None if mem0 is None else (mem1 - mem0) / num_worlds,
+        "contacts_per_world": contacts_per_world(env.world),  # after the timed steps of random actions
         "build_and_capture_s": build_s,
         "graph": env.world.graph is not None,
         "device": device_name(dev),
@@ -363,8 +375,8 @@ def main(argv: list[str] | None = None) -> int:
                     print(f"    {row['ms']:8.3f} ms/step  {row['kernel']}", flush=True)
         results += run_mjlab(args, results, train=False)
         return _write(results, args.json)
-    print(f"{'scenario':10s} {'terrain':18s} {'contacts':8s} {'worlds':>7s} {'env-steps/s':>12s} {'spread':>21s}  device",
-          flush=True)
+    print(f"{'scenario':10s} {'terrain':18s} {'contacts':8s} {'worlds':>7s} {'env-steps/s':>12s} {'spread':>21s} "
+          f"{'contacts/world':>14s}  device", flush=True)
     for terrain in args.terrain:
         for n in args.worlds:
             r = bench_stand(n, args.device, args.steps, args.repeats, args.warmup, sim, terrain)
@@ -373,7 +385,7 @@ def main(argv: list[str] | None = None) -> int:
             spread = f"{r['env_steps_per_s_min']:,.0f}..{r['env_steps_per_s_max']:,.0f}"
             contacts = "mujoco" if r["mujoco_contacts"] else "newton"
             print(f"{r['scenario']:10s} {terrain:18s} {contacts:8s} {n:7d} {r['env_steps_per_s']:12,.0f} {spread:>21s}"
-                  f"  {r['device']}", flush=True)
+                  f" {r['contacts_per_world']:14.1f}  {r['device']}", flush=True)
     return _write(results, args.json)
 
 

@@ -14,6 +14,7 @@ def test_bench_scenarios_write_their_tables(tmp_path):
     stand = json.loads(out.read_text())
     assert stand[0]["scenario"] == "stand" and stand[0]["env_steps_per_s"] > 0 and stand[0]["graph"]
     assert stand[0]["env_steps_per_s_min"] <= stand[0]["env_steps_per_s"] <= stand[0]["env_steps_per_s_max"]
+    assert stand[0]["contacts_per_world"] >= 4  # a standing robot has its four feet on the ground
 
     out = tmp_path / "env.json"
     assert bench.main(["--scenario", "env", "--task", "walk", "--worlds", "2", "--steps", "2", "--repeats", "1",
@@ -26,6 +27,7 @@ def test_bench_scenarios_write_their_tables(tmp_path):
     names = [row["kernel"] for row in profile]
     assert profile[0]["ms"] >= profile[-1]["ms"] > 0 and len(set(names)) == len(names)
     assert env["graph"]  # the profile ran eagerly, then the graph came back
+    assert env["contacts_per_world"] > 0  # robots on the ground touch it
 
     out = tmp_path / "train.json"
     assert bench.main(["--scenario", "train", "--task", "walk", "--worlds", "2", "--iterations", "1", "--warmup",
