@@ -453,7 +453,10 @@ class KleiynEnv(VecEnv):
         self._t_episode_length = t(b.episode_length)
         self._t_last_episode, self._t_has_episode = t(b.last_episode), t(b.has_episode)
         self._t_level, self._t_invalid = t(b.level), t(b.invalid)
-        self._t_global_step = t(b.global_step)
+        # The penalty ramp's factor, read off a penalty's applied weight (the kernel is the one place it is computed).
+        ramped = [k for k, name in enumerate(self.terms) if name != "termination" and self.cfg.rewards.get(name, 0) < 0]
+        self._ramp_term = ramped[0] if self.cfg.penalty_ramp_steps > 0 and ramped else None
+        self._t_weights, self._t_base_weights = t(self.c_weights), t(self.c_base_weights)
         self._invalid_total = torch.zeros((), device=self._torch_device)
         # Newton's pipeline drops contacts past its buffer without a word (SimConfig budgets): the count it found
         # over the capacity says so (above 1: contacts were lost this step).
@@ -498,8 +501,9 @@ class KleiynEnv(VecEnv):
         means = (self._t_last_episode * has[:, None]).sum(0) / has.sum().clamp(min=1.0)
         log = dict(zip(self._log_names, means.unbind()))
         log["Curriculum/level"] = self._t_level.float().mean()
-        if self.cfg.penalty_ramp_steps > 0:
-            log["Curriculum/penalty_scale"] = self._penalty_scale()
+        if self._ramp_term is not None:  # the factor applied at this step
+            k = self._ramp_term
+            log["Curriculum/penalty_scale"] = self._t_weights[k] / self._t_base_weights[k]
         log["Metrics/invalid_resets_total"] = self._invalid_total.clone()
         if self._t_contact_count is not None:
             log["Metrics/contact_buffer_use"] = self._t_contact_count[0].float() / self._contact_capacity
@@ -522,7 +526,7 @@ class KleiynEnv(VecEnv):
         if level.shape != (self.num_envs,):
             return False
         level = np.clip(level, 0, self.table.num_levels - 1)
-        columns = b.cell.numpy() % self.table.num_columns
+        columns = self.table.column[b.cell.numpy()]
         with wp.ScopedDevice(self.world.device):
             b.level.assign(level)
             b.cell.assign((level * self.table.num_columns + columns).astype(np.int32))
@@ -533,11 +537,6 @@ class KleiynEnv(VecEnv):
             b.reset.zero_()
             b.reset_world_mask.zero_()
         return True
-
-    def _penalty_scale(self) -> torch.Tensor:
-        """The factor the penalty ramp applies at this step (a device scalar)."""
-        frac = (self._t_global_step[0].float() / self.cfg.penalty_ramp_steps).clamp(max=1.0)
-        return self.cfg.penalty_ramp_start + (1.0 - self.cfg.penalty_ramp_start) * frac
 
     # -- convenience ------------------------------------------------------------------------------------------------
     def term_view(self, name: str) -> torch.Tensor:

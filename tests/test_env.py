@@ -198,7 +198,7 @@ def test_penalty_ramp_in_the_env(small_climb_terrain):
     np.testing.assert_allclose(env.c_weights.numpy(), scaled, rtol=1e-6)
     raw = env.buf.raw.numpy()
     np.testing.assert_allclose(env.buf.weighted.numpy(), raw * scaled * env.step_dt, rtol=1e-5, atol=1e-7)
-    assert float(env._log()["Curriculum/penalty_scale"]) == pytest.approx(0.2 + 0.8 * 11 / 40)  # after the step
+    assert float(env._log()["Curriculum/penalty_scale"]) == pytest.approx(0.4)  # the factor this step applied
 
 
 def test_walk_reward_terms(walk_env):
