@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # One chunk of a long training run on a time-limited machine: train (or resume) for MINUTES of wall-clock time,
-# then pack the run directory's config, TensorBoard events and latest checkpoint into OUTDIR/run.tgz to carry to
-# the next chunk (unpack into logs/, then run this again: it resumes).
+# then pack the run directory's config, TensorBoard events and latest checkpoint into OUTDIR/TASK_RUN_NAME.tgz to
+# carry to the next chunk (unpack into logs/, then run this again: it resumes).
 #   bash scripts/train_chunk.sh TASK RUN_NAME MINUTES OUTDIR [train.py options ...]
+# Several chunks may run side by side on one card (each packs its own file).
 set -euo pipefail
 task="$1" name="$2" minutes="$3" out="$4"
 shift 4
@@ -15,6 +16,6 @@ python train.py --task "$task" --run-name "$name" --time-limit "$minutes" --save
     | grep -v -E "^\s+\(|^\s+\)|^Could not find git|MLPModel|Sequential|Linear|ELU|EmpiricalNormalization|Gaussian|^\)" \
     | tee -a "$out/train_$name.log"
 latest=$(ls "$run"/model_*.pt | sort -t_ -k2 -n | tail -1)
-tar czf "$out/run.tgz" -C logs "$task/$name/config.json" $(cd logs && ls "$task/$name"/events.out.tfevents.*) \
+tar czf "$out/${task}_$name.tgz" -C logs "$task/$name/config.json" $(cd logs && ls "$task/$name"/events.out.tfevents.*) \
     "${latest#logs/}"
-echo "packed $latest into $out/run.tgz ($(du -h "$out/run.tgz" | cut -f1))"
+echo "packed $latest into $out/${task}_$name.tgz ($(du -h "$out/${task}_$name.tgz" | cut -f1))"
