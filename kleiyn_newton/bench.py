@@ -354,6 +354,7 @@ def main(argv: list[str] | None = None) -> int:
             for n in args.worlds:
                 r = bench_train(task, n, args.device, args.iterations, max(1, args.warmup // 10), sim_overrides)
                 results.append(r)
+                _save(results, args.json)
                 print(f"{task:6s} {n:7d} {r['samples_per_s']:12,.0f} {r['collection_s']:10.3f} {r['update_s']:9.3f} "
                       f"{100 * r['collection_share']:8.1f}%  {r['device']}", flush=True)
         results += run_mjlab(args, results, train=True)
@@ -366,6 +367,7 @@ def main(argv: list[str] | None = None) -> int:
                 r = bench_env(task, n, args.device, args.steps, args.repeats, args.warmup, sim_overrides,
                               args.profile)
                 results.append(r)
+                _save(results, args.json)
                 mem = r["env_memory_bytes_per_world"]
                 mem = f"{mem / 2**20:9.3f}" if mem is not None else f"{'-':>9s}"
                 print(f"{task:6s} {n:7d} {r['env_steps_per_s']:12,.0f} {r['env_physics_steps_per_s']:12,.0f} "
@@ -382,6 +384,7 @@ def main(argv: list[str] | None = None) -> int:
             r = bench_stand(n, args.device, args.steps, args.repeats, args.warmup, sim, terrain)
             r["sim"] = dataclasses.asdict(sim)
             results.append(r)
+            _save(results, args.json)
             spread = f"{r['env_steps_per_s_min']:,.0f}..{r['env_steps_per_s_max']:,.0f}"
             contacts = "mujoco" if r["mujoco_contacts"] else "newton"
             print(f"{r['scenario']:10s} {terrain:18s} {contacts:8s} {n:7d} {r['env_steps_per_s']:12,.0f} {spread:>21s}"
@@ -440,10 +443,16 @@ def run_mjlab(args, ours: list[dict], train: bool) -> list[dict]:
     return [{**r, "scenario": f"mjlab_{r['scenario']}"} for r in rows]
 
 
-def _write(results: list[dict], path: Path | None) -> int:
+def _save(results: list[dict], path: Path | None) -> None:
+    """Write the rows so far: on a machine that may be taken back (or a command cut off) the finished rows survive."""
     if path:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(results, indent=2))
+
+
+def _write(results: list[dict], path: Path | None) -> int:
+    _save(results, path)
+    if path:
         print(f"wrote {path}")
     return 0
 
