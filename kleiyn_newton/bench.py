@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import gc
 import json
 import os
 import platform
@@ -110,6 +111,7 @@ def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, w
         "env_steps_per_s_max": rates[-1],
         "build_and_capture_s": build_s,
         "contacts_per_world": contacts_per_world(world),
+        "triangle_pairs_per_world": triangle_pairs_per_world(world),
         "device": device_name(world.device),
     }
 
@@ -124,12 +126,27 @@ def contacts_per_world(world) -> float:
     return float(count) / world.num_worlds
 
 
+def triangle_pairs_per_world(world) -> float | None:
+    """Terrain triangles near a robot shape at the last step, per world (Newton's pipeline with meshes; else None):
+    each one is a triangle-vs-shape contact query of the narrow phase, the step's largest cost on the mesh grid."""
+    pipeline = world.collision_pipeline
+    count = None if pipeline is None else getattr(pipeline.narrow_phase, "triangle_pairs_count", None)
+    return None if count is None else float(count.numpy()[0]) / world.num_worlds
+
+
 def device_memory_used(device) -> int | None:
-    """Bytes in use on a CUDA device (cudaMemGetInfo), None on the CPU."""
+    """Bytes of live allocations on a CUDA device (Warp's and torch's), None on the CPU. Not the card's free memory:
+    both libraries keep freed blocks in their pools, so an environment built after another one was dropped would
+    reuse them and seem to take less than nothing (seen on the H100: -0.56 MiB per world)."""
     if not device.is_cuda:
         return None
+    import torch  # noqa: PLC0415
+
+    gc.collect()  # a dropped environment's arrays go back to the pools now, not at some later collection
     wp.synchronize_device(device)
-    return int(device.total_memory - device.free_memory)
+    if wp.is_mempool_enabled(device):
+        return torch.cuda.memory_allocated(device.ordinal) + int(wp.get_mempool_used_mem_current(device))
+    return int(device.total_memory - device.free_memory)  # no Warp pool: its frees reach the card at once
 
 
 def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeats: int, warmup: int,
@@ -188,6 +205,7 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
         "overhead_vs_standing": 1.0 - env_rate / raw_rate,  # also counts the physics of moving, falling robots
         "env_memory_bytes_per_world": None if mem0 is None else (mem1 - mem0) / num_worlds,
         "contacts_per_world": contacts_per_world(env.world),  # after the timed steps of random actions
+        "triangle_pairs_per_world": triangle_pairs_per_world(env.world),
         "build_and_capture_s": build_s,
         "graph": env.world.graph is not None,
         "device": device_name(dev),

@@ -15,6 +15,7 @@ def test_bench_scenarios_write_their_tables(tmp_path):
     assert stand[0]["scenario"] == "stand" and stand[0]["env_steps_per_s"] > 0 and stand[0]["graph"]
     assert stand[0]["env_steps_per_s_min"] <= stand[0]["env_steps_per_s"] <= stand[0]["env_steps_per_s_max"]
     assert stand[0]["contacts_per_world"] >= 4  # a standing robot has its four feet on the ground
+    assert stand[0]["triangle_pairs_per_world"] is None  # flat ground: MuJoCo's collision, no triangles
 
     out = tmp_path / "env.json"
     assert bench.main(["--scenario", "env", "--task", "walk", "--worlds", "2", "--steps", "2", "--repeats", "1",
@@ -28,6 +29,7 @@ def test_bench_scenarios_write_their_tables(tmp_path):
     assert profile[0]["ms"] >= profile[-1]["ms"] > 0 and len(set(names)) == len(names)
     assert env["graph"]  # the profile ran eagerly, then the graph came back
     assert env["contacts_per_world"] > 0  # robots on the ground touch it
+    assert env["triangle_pairs_per_world"] >= 0  # the walking grid is meshes: Newton's pipeline counts them
 
     out = tmp_path / "train.json"
     assert bench.main(["--scenario", "train", "--task", "walk", "--worlds", "2", "--iterations", "1", "--warmup",
