@@ -57,11 +57,13 @@ class SimConfig:
     njmax: int | None = 256  # constraint rows per world
     use_graph: bool = True  # capture the control step as a graph (CUDA with a mempool, or the CPU)
     broad_phase: str | None = None  # Newton's pipeline only: "explicit" (its default), "sap" or "nxn"
-    # Newton's pipeline only: shapes closer than this count as in contact. Newton's default, 0.1 m, turned every link
-    # within 10 cm of a wall or floor into contacts: 200 per world for robots standing across the CGCL grid against
-    # 55 with 2 cm (a throwaway CPU probe, 8 worlds), and the step took 60 % longer. At 5 ms substeps a foot moving
-    # 2 m/s advances 1 cm.
-    contact_gap: float = 0.02
+    # Newton's pipeline only: each shape's contact gap; two shapes count as in contact once closer than the sum of
+    # theirs (robot shape + terrain), 1 cm here: at 5 ms substeps a foot moving 2 m/s advances 1 cm. Newton's
+    # default, 0.1 m (0.2 m a pair), turned every link near a wall or floor into contacts; 2 cm (4 cm a pair) still
+    # gave 122 triangle queries and 33 contacts per world on the CGCL grid against 50 and 15 with 5 mm (`python -m
+    # kleiyn_newton.bench --scenario env --task climb --worlds 8 --steps 20 --repeats 1 --warmup 20 --device cpu
+    # --sim contact_gap=...`), and on the H100 the triangle queries were most of the climbing step.
+    contact_gap: float = 0.005
     # Newton's pipeline only: buffer sizes per world (times the world count); None lets Newton estimate them. For
     # the CGCL grid at 4096 worlds its estimate is 4.1 M contacts and 186 M triangle pairs (13.6 GB), and the
     # narrow phase runs over the whole buffer every substep. MuJoCo takes at most nconmax contacts per world anyway.
