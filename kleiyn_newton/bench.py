@@ -112,6 +112,7 @@ def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, w
         "build_and_capture_s": build_s,
         "contacts_per_world": contacts_per_world(world),
         "triangle_pairs_per_world": triangle_pairs_per_world(world),
+        "constraint_rows_per_world": constraint_rows_per_world(world),
         "device": device_name(world.device),
     }
 
@@ -124,6 +125,12 @@ def contacts_per_world(world) -> float:
     else:
         count = world.solver.mjw_data.nacon.numpy()[0]
     return float(count) / world.num_worlds
+
+
+def constraint_rows_per_world(world) -> float:
+    """MuJoCo's constraint rows (active contacts' friction-cone rows, joint limits) per world at the last step: what
+    its solver's cost grows with. Contacts found but not active (within the detection gap only) add none."""
+    return float(world.solver.mjw_data.nefc.numpy().mean())
 
 
 def triangle_pairs_per_world(world) -> float | None:
@@ -206,6 +213,7 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
         "env_memory_bytes_per_world": None if mem0 is None else (mem1 - mem0) / num_worlds,
         "contacts_per_world": contacts_per_world(env.world),  # after the timed steps of random actions
         "triangle_pairs_per_world": triangle_pairs_per_world(env.world),
+        "constraint_rows_per_world": constraint_rows_per_world(env.world),
         "build_and_capture_s": build_s,
         "graph": env.world.graph is not None,
         "device": device_name(dev),

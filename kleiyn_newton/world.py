@@ -60,7 +60,7 @@ class SimConfig:
     # Newton's pipeline only: each shape's contact gap; two shapes count as in contact once closer than the sum of
     # theirs (robot shape + terrain), 1 cm here: at 5 ms substeps a foot moving 2 m/s advances 1 cm. Newton's
     # default, 0.1 m (0.2 m a pair), turned every link near a wall or floor into contacts; 2 cm (4 cm a pair) still
-    # gave 122 triangle queries and 33 contacts per world on the CGCL grid against 50 and 15 with 5 mm (`python -m
+    # gave 122 triangle queries per world on the CGCL grid against 50 with 5 mm (the same 16 solver rows) (`python -m
     # kleiyn_newton.bench --scenario env --task climb --worlds 8 --steps 20 --repeats 1 --warmup 20 --device cpu
     # --sim contact_gap=...`), and on the H100 the triangle queries were most of the climbing step.
     contact_gap: float = 0.005
