@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The GPU measurements behind docs/performance.md and docs/terrain.md, in one command:
 #   bash scripts/gpu_measurements.sh OUTDIR [STEP ...]     (OUTDIR defaults to $OUT, else ./measurements)
-# STEPs (default: all, in this order): stand terrain env train; also mjlab (mjlab's Go1 flat task beside ours: needs
+# STEPs (default: all, in this order): stand terrain env train; also variants (the climbing and walking env step
+# at 4096 worlds under the settings that the profile says may pay: contact gap, solver iterations); also mjlab (mjlab's Go1 flat task beside ours: needs
 # mjlab installed in its own prefix $MJLAB_PREFIX, default /tmp/site_mjlab; $MJLAB_DEPS, default /tmp/site, is the
 # main prefix whose other packages it may use). Each writes a JSON file and appends its table to
 # OUTDIR/measurements.log; a failing step does not stop the others. All of them take about 8 minutes on one H100
@@ -29,11 +30,15 @@ for step in $steps; do
     train)  # PPO iterations of train.py
         run python -m kleiyn_newton.bench --scenario train --task climb walk --worlds 4096 --iterations 5 \
             --json "$out/train.json" ;;
+    variants)  # candidates for the step's two large costs (docs/performance.md, "Where the time goes")
+        run $b --scenario env --task climb walk --worlds 4096 --sim contact_gap=0.02 --json "$out/env_gap2cm.json"
+        run $b --scenario env --task climb walk --worlds 4096 --json "$out/env_gap5mm.json"
+        run $b --scenario env --task climb walk --worlds 4096 --sim iterations=10 --json "$out/env_iter10.json" ;;
     mjlab)  # our walking env step and training next to mjlab's Go1 flat velocity task, same world counts
         m="--mjlab ${MJLAB_PREFIX:-/tmp/site_mjlab} --mjlab-deps ${MJLAB_DEPS:-/tmp/site}"
         run $b --scenario env --task walk --worlds 4096 16384 $m --json "$out/mjlab_env.json"
         run python -m kleiyn_newton.bench --scenario train --task walk --worlds 4096 --iterations 5 $m \
             --json "$out/mjlab_train.json" ;;
-    *) echo "unknown step $step (stand, terrain, env, train, mjlab)" >&2; exit 2 ;;
+    *) echo "unknown step $step (stand, terrain, env, train, variants, mjlab)" >&2; exit 2 ;;
     esac
 done
