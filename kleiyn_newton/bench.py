@@ -89,12 +89,15 @@ def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, w
     from kleiyn_newton.world import World  # noqa: PLC0415
 
     t0 = time.perf_counter()
-    path = terrain_path(terrain)
-    origins = None
-    if path is not None:
-        table = read_cell_table(path)
-        origins = table.origins[np.arange(num_worlds) % table.num_cells]
-    world = World(num_worlds, device, sim=sim, terrain=path, origins=origins)
+    if terrain == "climb_boxes":
+        world = _climb_boxes_world(num_worlds, device, sim)
+    else:
+        path = terrain_path(terrain)
+        origins = None
+        if path is not None:
+            table = read_cell_table(path)
+            origins = table.origins[np.arange(num_worlds) % table.num_cells]
+        world = World(num_worlds, device, sim=sim, terrain=path, origins=origins)
     world.capture()
     build_s = time.perf_counter() - t0
     per_step = time_steps(world.step, world.device, steps, repeats, warmup)
@@ -115,6 +118,21 @@ def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, w
         "constraint_rows_per_world": constraint_rows_per_world(world),
         "device": device_name(world.device),
     }
+
+
+def _climb_boxes_world(num_worlds: int, device, sim):
+    """The CGCL grid's level-0 cells (smooth, r = 0.3 m; the widths in turn) as per-world boxes for MuJoCo's own
+    collision, each world holding only its own cell; every robot in its cell's spawn pose (as the env starts)."""
+    from kleiyn_newton import terrain as T  # noqa: PLC0415
+    from kleiyn_newton.world import World  # noqa: PLC0415
+
+    grid = T.ClimbGridConfig()
+    cells = [grid.cell(0, c) for c in range(len(grid.widths))]
+    pick = np.arange(num_worlds) % len(cells)
+    spawn = [T.chimney_spawn(c) for c in cells]  # (waist height, fold, foot x)
+    return World(num_worlds, device, sim=sim, cell_boxes=np.stack([T.cell_boxes(cells[i]) for i in pick]),
+                 origins=np.array([(0.0, 0.0, spawn[i][0]) for i in pick]),
+                 folds=np.array([spawn[i][1] for i in pick]), stances=np.array([spawn[i][2] for i in pick]))
 
 
 def contacts_per_world(world) -> float:
@@ -349,7 +367,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--iterations", type=int, default=5, help="train scenario: timed PPO iterations (default: 5)")
     p.add_argument("--task", nargs="+", default=["climb", "walk"], help="env scenario: tasks (default: climb walk)")
     p.add_argument("--terrain", nargs="+", default=["flat"],
-                   help="stand scenario: flat, climb_grid, climb_eval, walk_grid or a terrain USD path")
+                   help="stand scenario: flat, climb_grid, climb_eval, walk_grid, climb_grid_merged, climb_boxes "
+                        "(the grid's level-0 cells as per-world boxes, MuJoCo's collision) or a terrain USD path")
     p.add_argument("--profile", type=int, default=0, metavar="STEPS",
                    help="env scenario: also time every kernel over STEPS eager steps and print the top ones")
     p.add_argument("--mjlab", default=None, metavar="PREFIX",

@@ -142,6 +142,36 @@ def chimney_walls(cell: ChimneyCell, centre=(0.0, 0.0)) -> tuple[trimesh.Trimesh
 SPAWN_MAX_SLOPE = math.radians(15.0)
 
 
+BOX_ARC_SEGMENTS = 12  # chord sagitta about 2 mm for r = 0.3 m at the floor end of the arc
+BOX_FIELDS = ("x", "y", "z", "pitch", "hx", "hy", "hz")  # one row of cell_boxes
+
+
+def cell_boxes(cell: ChimneyCell, centre=(0.0, 0.0), segments: int = BOX_ARC_SEGMENTS) -> np.ndarray:
+    """A smooth cell (its roughness left out) as boxes, for MuJoCo's own collision: per wall the face above the arc
+    and one slab behind each chord of the arc, whose inner face lies on the chord. Rows as BOX_FIELDS: centre, the
+    rotation about +y (radians), half-extents; the same count, 2 x (1 + segments), for every cell, so that a world
+    can be given another cell by moving and resizing its boxes."""
+    w2, r, rv, h, t, half_y = cell.width / 2, cell.radius, cell.arc_height, cell.height, WALL_THICKNESS, cell.length / 2
+    phi = np.linspace(math.pi / 2, 0.0, segments + 1)
+    arc = np.stack([-w2 + r - r * np.cos(phi), rv - rv * np.sin(phi)], axis=1)  # left wall, floor end first
+    rows = []
+    for side in (-1.0, 1.0):
+        pts = arc * np.array([-side, 1.0])  # the right wall mirrors the left
+        rows.append((side * (w2 + t / 2), 0.0, (rv + h) / 2, 0.0, t / 2, half_y, (h - rv) / 2))
+        for p0, p1 in zip(pts[:-1], pts[1:]):
+            d = p1 - p0
+            c = float(np.hypot(*d))
+            n = np.array([d[1], -d[0]]) / c * -side  # unit normal of the chord pointing into the gap
+            mid = (p0 + p1) / 2 - n * t / 2
+            # The box's local z axis, R_y(pitch) (0, 0, 1) = (sin, cos), points out of the gap: its +z face is inside
+            # the wall, its -z face on the chord.
+            rows.append((mid[0], 0.0, mid[1], math.atan2(-n[0], -n[1]), c / 2, half_y, t / 2))
+    out = np.asarray(rows, dtype=np.float64)
+    out[:, 0] += centre[0]
+    out[:, 1] += centre[1]
+    return out
+
+
 def chimney_spawn(cell: ChimneyCell) -> tuple[float, float, float]:
     """Where and how the robot starts in a cell, standing on its floor: (waist height, waist fold, foot_x).
 

@@ -57,12 +57,13 @@ class SimConfig:
     njmax: int | None = 256  # constraint rows per world
     use_graph: bool = True  # capture the control step as a graph (CUDA with a mempool, or the CPU)
     broad_phase: str | None = None  # Newton's pipeline only: "explicit" (its default), "sap" or "nxn"
-    # Newton's pipeline only: each shape's contact gap; two shapes count as in contact once closer than the sum of
-    # theirs (robot shape + terrain), 1 cm here: at 5 ms substeps a foot moving 2 m/s advances 1 cm. Newton's
-    # default, 0.1 m (0.2 m a pair), turned every link near a wall or floor into contacts; 2 cm (4 cm a pair) still
-    # gave 122 triangle queries per world on the CGCL grid against 50 with 5 mm (the same 16 solver rows) (`python -m
-    # kleiyn_newton.bench --scenario env --task climb --worlds 8 --steps 20 --repeats 1 --warmup 20 --device cpu
-    # --sim contact_gap=...`), and on the H100 the triangle queries were most of the climbing step.
+    # Each shape's contact gap; two shapes count as in contact once closer than the sum of theirs (robot shape +
+    # terrain), 1 cm here: at 5 ms substeps a foot moving 2 m/s advances 1 cm. Newton's default, 0.1 m, turned every
+    # link near a wall or floor into contacts. MuJoCo's own collision uses the gap too: it finds and stores the pairs
+    # within it, though only touching ones enter its solver (a robot standing on flat ground: 16 contacts with 0.1 m,
+    # 4 with 5 mm, 12 solver rows either way). On the CGCL grid, Newton's pipeline made 122 triangle queries per world
+    # with 2 cm against 50 with 5 mm (16 solver rows both), and on the H100 those queries were most of the climbing
+    # step. Counts from `python -m kleiyn_newton.bench [--scenario env --task climb] --device cpu --sim contact_gap=G`.
     contact_gap: float = 0.005
     # Newton's pipeline only: buffer sizes per world (times the world count); None lets Newton estimate them. For
     # the CGCL grid at 4096 worlds its estimate is 4.1 M contacts and 186 M triangle pairs (13.6 GB), and the
@@ -222,7 +223,9 @@ class World:
 
     ``origins`` (worlds x 3) places each world's waist; ``folds`` and ``stances`` (worlds) shape its starting pose
     (robot.spawn_pose: waist fold, feet fore/aft of the waist), as a terrain cell's table prescribes. By default
-    every world starts at the terrain's first cell (or above the world origin on flat ground) in the default pose. ``step()`` advances one control period. ``control.joint_target_q``
+    every world starts at the terrain's first cell (or above the world origin on flat ground) in the default pose.
+    ``cell_boxes`` (worlds x boxes x 7, rows as ``terrain.BOX_FIELDS``) gives each world static boxes of its own
+    instead (``terrain.cell_boxes``: a chimney cell for MuJoCo's own collision). ``step()`` advances one control period. ``control.joint_target_q``
     holds the PD targets (coordinate layout); ``state_0`` is always the current state (the same object after every
     step, so torch views of it stay valid).
     """
@@ -241,6 +244,7 @@ class World:
         ground_friction: float = TERRAIN_FRICTION,
         gravity: float = 9.81,
         robot_usd: Path = ROBOT_USD,
+        cell_boxes: np.ndarray | None = None,
         contact_forces: bool = False,
         actuator_torques: bool = True,
     ):
@@ -249,10 +253,23 @@ class World:
         self.device = resolve_device(device)
         self.num_worlds = num_worlds
         robot = robot_builder(waist, robot_usd, gravity=gravity)
+        ground = newton.ModelBuilder.ShapeConfig(mu=ground_friction)
+        box_shapes = []  # per-world terrain: static boxes in each world (placeholders here, placed below)
+        if cell_boxes is not None:
+            cell_boxes = np.asarray(cell_boxes, dtype=np.float64)
+            if cell_boxes.ndim != 3 or cell_boxes.shape[0] != num_worlds or cell_boxes.shape[2] != 7:
+                raise ValueError(f"cell_boxes must have shape ({num_worlds}, boxes, 7), got {cell_boxes.shape}")
+            box_shapes = [robot.add_shape_box(-1, cfg=ground, label=f"cell_box_{k}") for k in range(cell_boxes.shape[1])]
         scene = newton.ModelBuilder(up_axis=newton.Axis.Z, gravity=(0.0, 0.0, -gravity))
         SolverMuJoCo.register_custom_attributes(scene)
+        per_world = robot.shape_count
         scene.replicate(robot, num_worlds)  # all worlds share one space; they never collide with each other
-        ground = newton.ModelBuilder.ShapeConfig(mu=ground_friction)
+        for w in range(num_worlds):
+            for k, local in enumerate(box_shapes):
+                x, y, z, pitch, hx, hy, hz = cell_boxes[w, k]
+                i = w * per_world + local
+                scene.shape_transform[i] = wp.transform((x, y, z), wp.quat_from_axis_angle(wp.vec3(0.0, 1.0, 0.0), float(pitch)))
+                scene.shape_scale[i] = (hx, hy, hz)
         scene.add_ground_plane(cfg=ground, label="ground")
         self.terrain = None
         if terrain is not None:
@@ -281,8 +298,8 @@ class World:
             raise ValueError(f"folds and stances must have shape ({num_worlds},), got {folds.shape}, {stances.shape}")
         if not waist and np.any(folds != 0.0):
             raise ValueError("the no-waist robot cannot fold its torso: it does not fit chimneys this narrow")
-        if not self.sim.use_mujoco_contacts:
-            scene.shape_gap = [self.sim.contact_gap] * len(scene.shape_gap)
+        # Both collision modes: MuJoCo's detects pairs within the gap too (inactive, no force, but collided and stored).
+        scene.shape_gap = [self.sim.contact_gap] * len(scene.shape_gap)
         with wp.ScopedDevice(self.device):
             self.model = scene.finalize(device=self.device)
             self.index = RobotIndex.from_model(self.model)

@@ -22,6 +22,8 @@ for step in $steps; do
     terrain)  # flat ground vs the CGCL grid as meshes (Newton's pipeline): 100 meshes, or merged into one
         run $b --worlds 4096 --terrain flat climb_grid climb_grid_merged walk_grid --sim use_mujoco_contacts=false \
             --json "$out/terrain_newton.json"
+        # the smooth cells as per-world boxes with MuJoCo's own collision (each world holds only its own cell)
+        run $b --worlds 4096 --terrain flat climb_boxes --json "$out/terrain_boxes_per_world.json"
         # the broad phase: Newton's default tests every robot shape against all 100 terrain meshes (explicit pairs)
         run $b --worlds 4096 --terrain climb_grid --sim use_mujoco_contacts=false broad_phase=sap \
             --json "$out/terrain_newton_sap.json" ;;

@@ -17,6 +17,13 @@ def test_bench_scenarios_write_their_tables(tmp_path):
     assert stand[0]["contacts_per_world"] >= 4  # a standing robot has its four feet on the ground
     assert stand[0]["triangle_pairs_per_world"] is None  # flat ground: MuJoCo's collision, no triangles
 
+    out = tmp_path / "boxes.json"
+    assert bench.main(["--worlds", "2", "--steps", "2", "--repeats", "1", "--warmup", "1", "--device", "cpu",
+                       "--terrain", "climb_boxes", "--json", str(out)]) == 0
+    boxes = json.loads(out.read_text())[0]
+    assert boxes["terrain"] == "climb_boxes" and boxes["mujoco_contacts"] and boxes["env_steps_per_s"] > 0
+    assert boxes["constraint_rows_per_world"] >= 12  # four feet on the arcs, three rows each
+
     out = tmp_path / "env.json"
     assert bench.main(["--scenario", "env", "--task", "walk", "--worlds", "2", "--steps", "2", "--repeats", "1",
                        "--warmup", "1", "--device", "cpu", "--profile", "1", "--json", str(out)]) == 0

@@ -57,6 +57,42 @@ def test_arc_points_lie_on_the_ellipse(radius):
     assert p[:, 0].max() == pytest.approx(cx, abs=2e-3) and p[:, 0].min() == pytest.approx(-w / 2, abs=1e-3)
 
 
+@pytest.mark.parametrize("radius", [0.30, 0.12, 0.0])
+def test_cell_boxes_face_the_gap_along_the_arc_chords(radius):
+    """The box form of a cell: each wall's face box spans the wall above the arc, and the arc slabs' gap-side faces
+    are the chords of the junction ellipse, joined end to end from the floor to the wall (no holes)."""
+    cell = T.ChimneyCell(width=0.9, radius=radius, length=3.0)
+    rows = T.cell_boxes(cell)
+    k = T.BOX_ARC_SEGMENTS
+    w2, rv = cell.width / 2, cell.arc_height
+    assert rows.shape == (2 * (1 + k), len(T.BOX_FIELDS))
+    for side, block in ((-1.0, rows[: 1 + k]), (1.0, rows[1 + k :])):
+        x, y, z, pitch, hx, hy, hz = block[0]
+        assert pitch == 0.0 and x - side * hx == pytest.approx(side * w2)  # inner face on the wall plane
+        assert (z - hz, z + hz, hy) == pytest.approx((rv, cell.height, cell.length / 2))
+        edges = []
+        for x, y, z, pitch, hx, hy, hz in block[1:]:
+            ex, ez = np.array([np.cos(pitch), -np.sin(pitch)]), np.array([np.sin(pitch), np.cos(pitch)])  # R_y axes
+            centre = np.array([x, z]) - hz * ez  # of the face on the gap side
+            edges.append((centre - hx * ex, centre + hx * ex))
+            inward = -ez
+            assert inward[1] >= -1e-9 and side * inward[0] <= 1e-9  # faces up and towards the gap's centre
+            assert hy == pytest.approx(cell.length / 2)
+        points = np.array([p for e in edges for p in e])
+        if radius > 0:
+            f = ((points[:, 0] - side * (w2 - radius)) / radius) ** 2 + ((points[:, 1] - rv) / rv) ** 2
+            assert np.allclose(f, 1.0, atol=1e-9)  # chord ends on the ellipse
+        else:
+            assert np.allclose(points[:, 0], side * w2)  # a sharp corner: the arc is the wall's lowest metre
+        # Ordered from the floor end to the wall end, each chord starting where the last one ended.
+        chain = [sorted(e, key=lambda p: p[1]) for e in edges]
+        chain.sort(key=lambda e: e[0][1])
+        assert chain[0][0] == pytest.approx([side * (w2 - radius), 0.0], abs=1e-9)
+        assert chain[-1][1] == pytest.approx([side * w2, rv], abs=1e-9)
+        for (_, end), (start, _) in zip(chain[:-1], chain[1:]):
+            assert start == pytest.approx(end, abs=1e-9)
+
+
 @pytest.mark.parametrize("width", [0.75, 0.9, 1.1])
 def test_gap_and_height(width):
     cell = T.ChimneyCell(width=width, radius=0.2)
@@ -223,16 +259,26 @@ def test_sphere_pushed_into_a_sharp_corner_stays_out_of_both_faces(sphere_probe)
 # ---------------------------------------------------------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module", params=["climb_grid", "climb_eval", "walk_grid"])
+@pytest.fixture(scope="module", params=["climb_grid", "climb_eval", "walk_grid", "climb_boxes"])
 def robots_at_origins(request):
-    """One world per cell of a committed terrain, each robot at its cell's origin, PD-held for 1.5 s."""
+    """One world per cell of a committed terrain, each robot at its cell's origin, PD-held for 1.5 s. "climb_boxes":
+    the CGCL grid's cells as per-world boxes (terrain.cell_boxes), each world holding only its own cell."""
     from kleiyn_newton import paths
     from kleiyn_newton.world import World
 
     path = paths.TERRAINS
-    table = read_cell_table(path[request.param])
-    world = World(table.num_cells, "cpu", terrain=path[request.param], origins=table.origins,
-                  folds=table.params["spawn_fold"], stances=table.params["spawn_foot_x"])
+    boxes = request.param == "climb_boxes"
+    table = read_cell_table(path["climb_grid" if boxes else request.param])
+    per_world = None
+    if boxes:
+        per_world = np.stack([
+            T.cell_boxes(T.ChimneyCell(width=table.params["width"][c], radius=table.params["radius"][c],
+                                       length=table.params["length"][c]), centre=table.origins[c, :2])
+            for c in range(table.num_cells)
+        ])
+        table.params["roughness"] = np.zeros(table.num_cells)  # boxes are smooth
+    world = World(table.num_cells, "cpu", terrain=None if boxes else path[request.param], origins=table.origins,
+                  folds=table.params["spawn_fold"], stances=table.params["spawn_foot_x"], cell_boxes=per_world)
     world.capture()
     for _ in range(75):
         world.step()
