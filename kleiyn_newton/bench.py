@@ -175,19 +175,19 @@ def device_memory_used(device) -> int | None:
 
 
 def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeats: int, warmup: int,
-              sim: dict | None = None, profile_steps: int = 0) -> dict:
+              sim: dict | None = None, profile_steps: int = 0, env_overrides: dict | None = None) -> dict:
     """The full environment step (physics + every task kernel + the torch side) with random actions, next to the
     physics part of that step alone in the same worlds (the task kernels' overhead), and next to raw physics of the
     same scene: a separate world at the same cells, MuJoCo's PD holding every robot in its default pose."""
     import torch  # noqa: PLC0415
 
-    from kleiyn_newton.env import resolve_terrain  # noqa: PLC0415
+    from kleiyn_newton.env import cell_box_table, resolve_terrain  # noqa: PLC0415
     from kleiyn_newton.world import World, resolve_device  # noqa: PLC0415
 
     dev = resolve_device(device)
     mem0 = device_memory_used(dev)
     t0 = time.perf_counter()
-    env = _task_env(task, num_worlds, dev, sim)
+    env = _task_env(task, num_worlds, dev, sim, env_overrides)
     cfg = env.cfg
     build_s = time.perf_counter() - t0
     mem1 = device_memory_used(dev)
@@ -204,7 +204,9 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
     per_physics = time_steps(physics, dev, steps, repeats, warmup)
     cells = env.buf.cell.numpy()
     t = env.table
-    raw = World(num_worlds, str(dev), waist=cfg.waist, sim=env.world.sim, terrain=resolve_terrain(cfg),
+    boxes = None if not cfg.terrain_boxes else cell_box_table(t)[cells]
+    raw = World(num_worlds, str(dev), waist=cfg.waist, sim=env.world.sim,
+                terrain=None if cfg.terrain_boxes else resolve_terrain(cfg), cell_boxes=boxes,
                 origins=t.origins[cells], folds=t.params["spawn_fold"][cells], stances=t.params["spawn_foot_x"][cells])
     raw.capture()
     per_raw = time_steps(raw.step, dev, steps, repeats, warmup)
@@ -219,7 +221,7 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
         "scenario": "env",
         "task": task,
         "worlds": num_worlds,
-        "terrain": cfg.terrain,
+        "terrain": cfg.terrain + (" (per-world boxes)" if cfg.terrain_boxes else ""),
         "mujoco_contacts": env.world.sim.use_mujoco_contacts,
         "env_steps_per_s": env_rate,
         "env_steps_per_s_min": min(num_worlds / s for s in per_env),
@@ -279,12 +281,12 @@ def _physics_only(env):
     return lambda: wp.capture_launch(capture.graph)
 
 
-def _task_env(task: str, num_worlds: int, dev, sim: dict | None):
-    """A task's environment with its default config, ``sim`` overrides on top."""
+def _task_env(task: str, num_worlds: int, dev, sim: dict | None, env_overrides: dict | None = None):
+    """A task's environment with its default config, ``sim`` and top-level EnvConfig overrides on top."""
     from kleiyn_newton.env import KleiynEnv  # noqa: PLC0415
     from kleiyn_newton.tasks import make_config  # noqa: PLC0415
 
-    cfg = make_config(task, num_envs=num_worlds)
+    cfg = dataclasses.replace(make_config(task, num_envs=num_worlds), **(env_overrides or {}))
     cfg.sim = dataclasses.replace(cfg.sim, **(sim or {}))
     return KleiynEnv(cfg, str(dev))
 
@@ -335,14 +337,14 @@ def train_row(task: str, num_worlds: int, steps_per_env: int, collect: list[floa
 
 
 def bench_train(task: str, num_worlds: int, device: str | None, iterations: int, warmup: int,
-                sim: dict | None = None) -> dict:
+                sim: dict | None = None, env_overrides: dict | None = None) -> dict:
     """train.py's PPO iteration (rsl-rl runner, default config): rollout collection and the update, timed
     separately with device synchronisation, as samples (control steps x worlds) per second."""
     from kleiyn_newton.training import Runner, default_train_cfg  # noqa: PLC0415
     from kleiyn_newton.world import resolve_device  # noqa: PLC0415
 
     dev = resolve_device(device)
-    env = _task_env(task, num_worlds, dev, sim)
+    env = _task_env(task, num_worlds, dev, sim, env_overrides)
     cfg = default_train_cfg(task)
     runner = Runner(env, cfg, None, env.device, meta={})
     steps = cfg["num_steps_per_env"]
@@ -360,6 +362,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--warmup", type=int, default=20, help="untimed control steps first (default: 20)")
     p.add_argument("--sim", nargs="*", default=[], metavar="KEY=VALUE",
                    help="SimConfig overrides, e.g. --sim cone=pyramidal impratio=1 iterations=10")
+    p.add_argument("--env", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="env and train scenarios: top-level EnvConfig overrides, e.g. --env terrain_boxes=true")
     p.add_argument("--scenario", choices=["stand", "env", "train"], default="stand",
                    help="stand: raw physics of the standing robot; env: the full environment step with random "
                         "actions next to raw physics of the same scene; train: PPO iterations of train.py, "
@@ -384,11 +388,13 @@ def main(argv: list[str] | None = None) -> int:
     init_warp()
     if min(args.worlds) < 1 or args.steps < 1 or args.repeats < 1:
         p.error("--worlds, --steps and --repeats must be positive")
+    from kleiyn_newton.tasks.config import EnvConfig  # noqa: PLC0415
     from kleiyn_newton.world import SimConfig  # noqa: PLC0415
 
     try:
         sim_overrides = parse_overrides(args.sim, SimConfig)  # applied on top of each scenario's own settings
         sim = SimConfig(**sim_overrides)
+        env_overrides = parse_overrides(args.env, EnvConfig)
     except ValueError as exc:
         p.error(str(exc))
     results = []
@@ -397,7 +403,8 @@ def main(argv: list[str] | None = None) -> int:
               "  device", flush=True)
         for task in args.task:
             for n in args.worlds:
-                r = bench_train(task, n, args.device, args.iterations, max(1, args.warmup // 10), sim_overrides)
+                r = bench_train(task, n, args.device, args.iterations, max(1, args.warmup // 10), sim_overrides,
+                                env_overrides)
                 results.append(r)
                 _save(results, args.json)
                 print(f"{task:6s} {n:7d} {r['samples_per_s']:12,.0f} {r['collection_s']:10.3f} {r['update_s']:9.3f} "
@@ -410,7 +417,7 @@ def main(argv: list[str] | None = None) -> int:
         for task in args.task:
             for n in args.worlds:
                 r = bench_env(task, n, args.device, args.steps, args.repeats, args.warmup, sim_overrides,
-                              args.profile)
+                              args.profile, env_overrides)
                 results.append(r)
                 _save(results, args.json)
                 mem = r["env_memory_bytes_per_world"]

@@ -31,7 +31,7 @@ from kleiyn_newton.kernels import randomization as kr
 from kleiyn_newton.kernels import rewards as kw
 from kleiyn_newton.kernels import state as ks
 from kleiyn_newton.tasks import EnvConfig, make_config
-from kleiyn_newton.terrain import ClimbGridConfig, TerrainGrid, WalkGridConfig, chimney_grid
+from kleiyn_newton.terrain import ChimneyCell, ClimbGridConfig, TerrainGrid, WalkGridConfig, cell_boxes, chimney_grid
 from kleiyn_newton.world import RobotIndex, World
 
 # -- observation layouts (sizes from the robot spec) ---------------------------------------------------------------
@@ -91,6 +91,18 @@ def resolve_terrain(cfg: EnvConfig) -> Path | None:
     if not path.is_file():
         raise FileNotFoundError(f"terrain {cfg.terrain!r}: no such committed terrain or file")
     return path
+
+
+def cell_box_table(t: TerrainGrid) -> np.ndarray:
+    """Every cell of a chimney terrain as boxes at its place in the grid (cells x boxes x 7, terrain.BOX_FIELDS)."""
+    if "radius" not in t.params:
+        raise ValueError(f"terrain_boxes needs a chimney terrain (climb_grid, climb_eval), not {t.name!r}")
+    p = t.params
+    return np.stack([
+        cell_boxes(ChimneyCell(width=float(p["width"][c]), radius=float(p["radius"][c]), length=float(p["length"][c])),
+                   centre=t.origins[c, :2])
+        for c in range(t.num_cells)
+    ])
 
 
 def flat_table() -> TerrainGrid:
@@ -188,9 +200,11 @@ class KleiynEnv(VecEnv):
         folds = t.params["spawn_fold"]
         if not cfg.waist and np.any(folds != 0):  # any cell: the curriculum may send a world there later
             raise ValueError("the no-waist robot does not fit this terrain's narrowest chimneys (they need the waist)")
+        self._cell_boxes = cell_box_table(t) if cfg.terrain_boxes else None  # (cells, boxes, 7)
         self.world = World(
-            n, device, waist=cfg.waist, sim=cfg.sim, terrain=terrain, origins=t.origins[cells],
-            folds=folds[cells], stances=t.params["spawn_foot_x"][cells], contact_forces=True,
+            n, device, waist=cfg.waist, sim=cfg.sim, terrain=None if cfg.terrain_boxes else terrain,
+            origins=t.origins[cells], folds=folds[cells], stances=t.params["spawn_foot_x"][cells],
+            cell_boxes=None if self._cell_boxes is None else self._cell_boxes[cells], contact_forces=True,
             actuator_torques=False,  # the env drives the joints itself (_setup_actuators) and knows their torques
         )
         w = self.world
@@ -269,6 +283,16 @@ class KleiynEnv(VecEnv):
         spawn = self.world.spawn_joint_q(t.origins, t.params["spawn_fold"], t.params["spawn_foot_x"])
         self.c_cell_spawn_q = wp.array(spawn.astype(np.float32), dtype=float)
         self.c_body_com = self.world.model.body_com
+        if self._cell_boxes is not None:
+            rows = self._cell_boxes.reshape(-1, 7)
+            half = np.sin(rows[:, 3] / 2)
+            xform = np.concatenate([rows[:, :3], np.zeros((len(rows), 1)), half[:, None], np.zeros((len(rows), 1)),
+                                    np.cos(rows[:, 3] / 2)[:, None]], axis=1)  # position, quaternion (xyzw) about +y
+            shape = (t.num_cells, self._cell_boxes.shape[1])
+            self.c_cell_box_xform = wp.array(xform.astype(np.float32).reshape(*shape, 7), dtype=wp.transform)
+            self.c_cell_box_scale = wp.array(rows[:, 4:].astype(np.float32).reshape(*shape, 3), dtype=wp.vec3)
+            first = np.unique(self.world.model.shape_world.numpy(), return_index=True)[1][1:]  # after world -1
+            self.c_box_shape = wp.array(first[:, None] + np.asarray(self.world.cell_box_shapes)[None, :], dtype=int)
         dt = cfg.sim.control_dt
         self._dt_scale = dt if cfg.reward_dt_scale else 1.0
         steps = lambda seconds: max(1, round(seconds / dt))  # noqa: E731
@@ -418,6 +442,11 @@ class KleiynEnv(VecEnv):
             b.spawn_height, b.last_actions, b.air_time])
         newton.eval_fk(w.model, w.state_0.joint_q, w.state_0.joint_qd, w.state_0, mask=b.reset)
         w.solver.reset(w.state_0, world_mask=b.reset_world_mask, flags=newton.StateFlags.NONE)
+        if self._cell_boxes is not None:  # the new cell's walls; MuJoCo's geoms follow (a kernel over all of them)
+            wp.launch(ke.place_cell_boxes, dim=self.c_box_shape.shape, inputs=[
+                b.reset, b.cell, self.c_cell_box_xform, self.c_cell_box_scale, self.c_box_shape,
+                w.model.shape_transform, w.model.shape_scale])
+            w.solver.notify_model_changed(newton.ModelFlags.SHAPE_PROPERTIES)
 
     def _rewards(self, contact_force):
         cfg, b, n = self.cfg, self.buf, self.num_envs

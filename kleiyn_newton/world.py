@@ -264,6 +264,7 @@ class World:
         SolverMuJoCo.register_custom_attributes(scene)
         per_world = robot.shape_count
         scene.replicate(robot, num_worlds)  # all worlds share one space; they never collide with each other
+        self.cell_box_shapes = tuple(box_shapes)  # per-world shape index of each box, within its world's block
         for w in range(num_worlds):
             for k, local in enumerate(box_shapes):
                 x, y, z, pitch, hx, hy, hz = cell_boxes[w, k]

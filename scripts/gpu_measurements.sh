@@ -2,7 +2,8 @@
 # The GPU measurements behind docs/performance.md and docs/terrain.md, in one command:
 #   bash scripts/gpu_measurements.sh OUTDIR [STEP ...]     (OUTDIR defaults to $OUT, else ./measurements)
 # STEPs (default: all, in this order): stand terrain env train; also variants (the climbing and walking env step
-# at 4096 worlds under the settings that the profile says may pay: contact gap, solver iterations); also mjlab (mjlab's Go1 flat task beside ours: needs
+# at 4096 worlds under the settings that the profile says may pay: contact gap, solver iterations, the climbing
+# grid as per-world boxes); also mjlab (mjlab's Go1 flat task beside ours: needs
 # mjlab installed in its own prefix $MJLAB_PREFIX, default /tmp/site_mjlab; $MJLAB_DEPS, default /tmp/site, is the
 # main prefix whose other packages it may use). Each writes a JSON file and appends its table to
 # OUTDIR/measurements.log; a failing step does not stop the others. All of them take about 8 minutes on one H100
@@ -35,7 +36,8 @@ for step in $steps; do
     variants)  # candidates for the step's two large costs (docs/performance.md, "Where the time goes")
         run $b --scenario env --task climb walk --worlds 4096 --sim contact_gap=0.02 --json "$out/env_gap2cm.json"
         run $b --scenario env --task climb walk --worlds 4096 --json "$out/env_gap5mm.json"
-        run $b --scenario env --task climb walk --worlds 4096 --sim iterations=10 --json "$out/env_iter10.json" ;;
+        run $b --scenario env --task climb walk --worlds 4096 --sim iterations=10 --json "$out/env_iter10.json"
+        run $b --scenario env --task climb --worlds 4096 16384 --env terrain_boxes=true --json "$out/env_boxes.json" ;;
     mjlab)  # our walking env step and training next to mjlab's Go1 flat velocity task, same world counts
         m="--mjlab ${MJLAB_PREFIX:-/tmp/site_mjlab} --mjlab-deps ${MJLAB_DEPS:-/tmp/site}"
         run $b --scenario env --task walk --worlds 4096 16384 $m --json "$out/mjlab_env.json"

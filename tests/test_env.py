@@ -431,6 +431,45 @@ def test_env_state_round_trip(climb_env):
     env.load_state_dict({"global_step": 0, "level": torch.zeros(N, dtype=torch.int32)})  # as the other tests expect
 
 
+def test_box_terrain_follows_each_world_to_its_new_cell(small_climb_terrain):
+    """terrain_boxes: each world holds its own cell as boxes (MuJoCo's collision); moved to another cell, the
+    world's walls move with it in Newton's model and in MuJoCo's geoms, and the robot stands there."""
+    env = KleiynEnv(climb_config(small_climb_terrain, terrain_boxes=True), "cpu")
+    t, b, w = env.table, env.buf, env.world
+    assert w.sim.use_mujoco_contacts and w.collision_pipeline is None and w.graph is not None
+    assert env.load_state_dict({"global_step": 0, "level": torch.tensor([2, 1, 0, 2])})
+    columns = np.array([1, 0, 1, 0])  # and another width each: move every world by hand to (level, column)
+    b.cell.assign((b.level.numpy() * t.num_columns + columns).astype(np.int32))
+    b.reset.fill_(True)
+    b.reset_world_mask.assign(np.arange(N + 1) < N)
+    env._reset_masked()
+    b.reset.zero_()
+    b.reset_world_mask.zero_()
+    zero = torch.zeros(N, env.num_actions)
+    for _ in range(25):
+        env.step(zero)
+    cells = b.cell.numpy()
+    k = T.BOX_ARC_SEGMENTS
+    first = np.unique(w.model.shape_world.numpy(), return_index=True)[1][1:]
+    xform, scale = w.model.shape_transform.numpy(), w.model.shape_scale.numpy()
+    geom_shape = w.solver.mjc_geom_to_newton_shape.numpy()  # (worlds, geoms): the Newton shape of each MuJoCo geom
+    geom_xpos = w.solver.mjw_data.geom_xpos.numpy()
+    for i, c in enumerate(cells):
+        ox, oy, _ = t.origins[c]
+        half = t.params["width"][c] / 2
+        for side, row in ((-1, 0), (1, 1 + k)):  # the face boxes: inner face on the wall plane x = +-w/2
+            shape = first[i] + w.cell_box_shapes[row]
+            centre = np.array([ox + side * (half + T.WALL_THICKNESS / 2), oy, (1.0 + 4.0) / 2])
+            assert xform[shape, :3] == pytest.approx(centre, abs=1e-5)
+            assert scale[shape] == pytest.approx([T.WALL_THICKNESS / 2, t.params["length"][c] / 2, 1.5], abs=1e-6)
+            (geom,) = np.flatnonzero(geom_shape[i] == shape)
+            assert geom_xpos[i, geom] == pytest.approx(centre, abs=1e-5)  # MuJoCo's geom followed
+    root = w.joint_q()[:, :3]
+    assert np.all(np.abs(root[:, 0] - t.origins[cells, 0]) < 0.05)  # centred between its new walls
+    assert np.all(root[:, 2] > 0.3)  # standing, not fallen
+    assert np.all(b.episode_length.numpy() == 25)  # no world ended its episode
+
+
 def test_schedule_and_fixed_curriculum(small_climb_terrain):
     cfg = climb_config(small_climb_terrain)
     cfg.curriculum = dataclasses.replace(cfg.curriculum, mode="schedule", schedule_steps=30)

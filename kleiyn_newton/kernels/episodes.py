@@ -200,6 +200,24 @@ def reset_state(
 
 
 @wp.kernel
+def place_cell_boxes(
+    reset: wp.array[wp.bool],
+    cell: wp.array[int],
+    cell_box_xform: wp.array2d[wp.transform],
+    cell_box_scale: wp.array2d[wp.vec3],
+    box_shape: wp.array2d[int],
+    shape_transform: wp.array[wp.transform],
+    shape_scale: wp.array[wp.vec3],
+):
+    """Per-world box terrain: a reset world's boxes take the pose and size of its (new) cell's."""
+    w, k = wp.tid()
+    if not reset[w]:
+        return
+    shape_transform[box_shape[w, k]] = cell_box_xform[cell[w], k]
+    shape_scale[box_shape[w, k]] = cell_box_scale[cell[w], k]
+
+
+@wp.kernel
 def reset_buffers(
     reset: wp.array[wp.bool],
     cell: wp.array[int],
