@@ -116,6 +116,7 @@ def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, w
         "contacts_per_world": contacts_per_world(world),
         "triangle_pairs_per_world": triangle_pairs_per_world(world),
         "constraint_rows_per_world": constraint_rows_per_world(world),
+        **solver_iterations(world),
         "device": device_name(world.device),
     }
 
@@ -149,6 +150,13 @@ def constraint_rows_per_world(world) -> float:
     """MuJoCo's constraint rows (active contacts' friction-cone rows, joint limits) per world at the last step: what
     its solver's cost grows with. Contacts found but not active (within the detection gap only) add none."""
     return float(world.solver.mjw_data.nefc.numpy().mean())
+
+
+def solver_iterations(world) -> dict:
+    """MuJoCo-Warp's solver iterations at the last substep, mean and max over the worlds: a batched solve runs until
+    its slowest world converges (or the cap, SimConfig.iterations)."""
+    it = world.solver.mjw_data.solver_niter.numpy()
+    return {"solver_iterations_mean": float(it.mean()), "solver_iterations_max": int(it.max())}
 
 
 def triangle_pairs_per_world(world) -> float | None:
@@ -234,6 +242,7 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
         "contacts_per_world": contacts_per_world(env.world),  # after the timed steps of random actions
         "triangle_pairs_per_world": triangle_pairs_per_world(env.world),
         "constraint_rows_per_world": constraint_rows_per_world(env.world),
+        **solver_iterations(env.world),
         "build_and_capture_s": build_s,
         "graph": env.world.graph is not None,
         "device": device_name(dev),

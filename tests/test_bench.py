@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 from kleiyn_newton import bench
+from kleiyn_newton.world import SimConfig
 
 
 def test_bench_scenarios_write_their_tables(tmp_path):
@@ -37,6 +38,7 @@ def test_bench_scenarios_write_their_tables(tmp_path):
     assert env["graph"]  # the profile ran eagerly, then the graph came back
     assert env["contacts_per_world"] > 0  # robots on the ground touch it
     assert env["triangle_pairs_per_world"] >= 0  # the walking grid is meshes: Newton's pipeline counts them
+    assert 1 <= env["solver_iterations_mean"] <= env["solver_iterations_max"] <= SimConfig().iterations  # the cap
 
     out = tmp_path / "train.json"
     assert bench.main(["--scenario", "train", "--task", "walk", "--worlds", "2", "--iterations", "1", "--warmup",
