@@ -291,7 +291,8 @@ class KleiynEnv(VecEnv):
             shape = (t.num_cells, self._cell_boxes.shape[1])
             self.c_cell_box_xform = wp.array(xform.astype(np.float32).reshape(*shape, 7), dtype=wp.transform)
             self.c_cell_box_scale = wp.array(rows[:, 4:].astype(np.float32).reshape(*shape, 3), dtype=wp.vec3)
-            first = np.unique(self.world.model.shape_world.numpy(), return_index=True)[1][1:]  # after world -1
+            worlds, first = np.unique(self.world.model.shape_world.numpy(), return_index=True)
+            first = first[worlds >= 0]  # where each world's shapes start (global shapes are world -1)
             self.c_box_shape = wp.array(first[:, None] + np.asarray(self.world.cell_box_shapes)[None, :], dtype=int)
         dt = cfg.sim.control_dt
         self._dt_scale = dt if cfg.reward_dt_scale else 1.0

@@ -139,9 +139,6 @@ def chimney_walls(cell: ChimneyCell, centre=(0.0, 0.0)) -> tuple[trimesh.Trimesh
     return chimney_wall(cell, -1, centre), chimney_wall(cell, +1, centre)
 
 
-SPAWN_MAX_SLOPE = math.radians(15.0)
-
-
 BOX_ARC_SEGMENTS = 12  # chord sagitta about 2 mm for r = 0.3 m at the floor end of the arc
 BOX_FIELDS = ("x", "y", "z", "pitch", "hx", "hy", "hz")  # one row of cell_boxes
 
@@ -170,6 +167,9 @@ def cell_boxes(cell: ChimneyCell, centre=(0.0, 0.0), segments: int = BOX_ARC_SEG
     out[:, 0] += centre[0]
     out[:, 1] += centre[1]
     return out
+
+
+SPAWN_MAX_SLOPE = math.radians(15.0)
 
 
 def chimney_spawn(cell: ChimneyCell) -> tuple[float, float, float]:

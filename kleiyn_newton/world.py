@@ -225,9 +225,9 @@ class World:
     (robot.spawn_pose: waist fold, feet fore/aft of the waist), as a terrain cell's table prescribes. By default
     every world starts at the terrain's first cell (or above the world origin on flat ground) in the default pose.
     ``cell_boxes`` (worlds x boxes x 7, rows as ``terrain.BOX_FIELDS``) gives each world static boxes of its own
-    instead (``terrain.cell_boxes``: a chimney cell for MuJoCo's own collision). ``step()`` advances one control period. ``control.joint_target_q``
-    holds the PD targets (coordinate layout); ``state_0`` is always the current state (the same object after every
-    step, so torch views of it stay valid).
+    instead (``terrain.cell_boxes``: a chimney cell for MuJoCo's own collision). ``step()`` advances one control
+    period. ``control.joint_target_q`` holds the PD targets (coordinate layout); ``state_0`` is always the current
+    state (the same object after every step, so torch views of it stay valid).
     """
 
     def __init__(
@@ -259,7 +259,8 @@ class World:
             cell_boxes = np.asarray(cell_boxes, dtype=np.float64)
             if cell_boxes.ndim != 3 or cell_boxes.shape[0] != num_worlds or cell_boxes.shape[2] != 7:
                 raise ValueError(f"cell_boxes must have shape ({num_worlds}, boxes, 7), got {cell_boxes.shape}")
-            box_shapes = [robot.add_shape_box(-1, cfg=ground, label=f"cell_box_{k}") for k in range(cell_boxes.shape[1])]
+            box_shapes = [robot.add_shape_box(-1, cfg=ground, label=f"cell_box_{k}")
+                          for k in range(cell_boxes.shape[1])]
         scene = newton.ModelBuilder(up_axis=newton.Axis.Z, gravity=(0.0, 0.0, -gravity))
         SolverMuJoCo.register_custom_attributes(scene)
         per_world = robot.shape_count
@@ -269,7 +270,8 @@ class World:
             for k, local in enumerate(box_shapes):
                 x, y, z, pitch, hx, hy, hz = cell_boxes[w, k]
                 i = w * per_world + local
-                scene.shape_transform[i] = wp.transform((x, y, z), wp.quat_from_axis_angle(wp.vec3(0.0, 1.0, 0.0), float(pitch)))
+                about_y = wp.quat_from_axis_angle(wp.vec3(0.0, 1.0, 0.0), float(pitch))
+                scene.shape_transform[i] = wp.transform((x, y, z), about_y)
                 scene.shape_scale[i] = (hx, hy, hz)
         scene.add_ground_plane(cfg=ground, label="ground")
         self.terrain = None
