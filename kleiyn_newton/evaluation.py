@@ -42,13 +42,15 @@ def chimney_terrain(width: float, *, radius: float = 0.0, roughness: float | Non
 
 def eval_config(train_cfg: EnvConfig, *, num_envs: int, duration: float, terrain: str, commands: dict,
                 disturbances: bool = False) -> EnvConfig:
-    """The training configuration turned into an evaluation: fixed terrain and commands, no curriculum moves, no
-    pushes or external wrench (unless ``disturbances``); friction, masses and sensor noise as in training."""
+    """The training configuration turned into an evaluation: fixed terrain (as meshes) and commands, no curriculum
+    moves, no pushes or external wrench (unless ``disturbances``); friction, masses and sensor noise as in
+    training."""
     cfg = copy.deepcopy(train_cfg)
     cfg.num_envs = num_envs
     cfg.episode_length_s = duration
     cfg.terrain = terrain
     cfg.fixed_radius = None
+    cfg.terrain_boxes = False  # the walls as specified, roughness included, whatever the policy was trained on
     cfg.commands = commands
     cfg.command_resample_s = duration + 1.0  # never resampled within the episode
     cfg.curriculum = dataclasses.replace(cfg.curriculum, mode="fixed", start_level=0)

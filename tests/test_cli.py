@@ -173,3 +173,17 @@ def test_time_limit_stops_after_one_iteration_with_a_resumable_checkpoint(traine
     assert {p.name for p in run.glob("model_*.pt")} - before == {"model_4.pt"}  # iteration 4 only, not 50
     assert "time limit reached" in capsys.readouterr().out
     assert torch.load(run / "model_4.pt", weights_only=False)["iter"] == 4
+
+
+def test_evaluation_uses_the_specified_walls_whatever_the_training_terrain():
+    """play.py's episodes run on the chimney as specified (meshes, roughness included), with fixed commands and no
+    curriculum moves, also for a policy trained on the per-world box form of the grid."""
+    from kleiyn_newton.evaluation import eval_config
+    from kleiyn_newton.tasks import make_config
+
+    trained_on = make_config("climb", terrain_boxes=True, fixed_radius=0.26)
+    cfg = eval_config(trained_on, num_envs=3, duration=4.0, terrain="/tmp/cell.usdc", commands={"vz": (0.5, 0.5)})
+    assert not cfg.terrain_boxes and cfg.fixed_radius is None and cfg.terrain == "/tmp/cell.usdc"
+    assert cfg.curriculum.mode == "fixed" and cfg.commands == {"vz": (0.5, 0.5)} and cfg.num_envs == 3
+    assert cfg.command_resample_s > cfg.episode_length_s == 4.0
+    assert trained_on.terrain_boxes  # the training config itself is left as it was
