@@ -33,11 +33,14 @@ for step in $steps; do
     train)  # PPO iterations of train.py
         run python -m kleiyn_newton.bench --scenario train --task climb walk --worlds 4096 --iterations 5 \
             --json "$out/train.json" ;;
-    variants)  # candidates for the step's two large costs (docs/performance.md, "Where the time goes")
-        run $b --scenario env --task climb walk --worlds 4096 --sim contact_gap=0.02 --json "$out/env_gap2cm.json"
-        run $b --scenario env --task climb walk --worlds 4096 --json "$out/env_gap5mm.json"
-        run $b --scenario env --task climb walk --worlds 4096 --sim iterations=10 --json "$out/env_iter10.json"
-        run $b --scenario env --task climb --worlds 4096 16384 --env terrain_boxes=true --json "$out/env_boxes.json" ;;
+    variants)  # candidates for the step's two large costs (docs/performance.md, "Where the time goes"); shorter
+        # runs (the climbing step on meshes takes ~70 ms at 4096 worlds, and each row times it three ways)
+        v="python -m kleiyn_newton.bench --steps 30 --repeats 2 --warmup 5"
+        run $v --scenario env --task climb walk --worlds 4096 --json "$out/env_gap5mm.json"
+        run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true --json "$out/env_boxes.json"
+        run $v --scenario env --task climb walk --worlds 4096 --sim iterations=10 --json "$out/env_iter10.json"
+        run $v --scenario env --task climb --worlds 4096 --sim contact_gap=0.02 --json "$out/env_gap2cm.json"
+        run $v --scenario env --task climb --worlds 16384 --env terrain_boxes=true --json "$out/env_boxes_16384.json" ;;
     mjlab)  # our walking env step and training next to mjlab's Go1 flat velocity task, same world counts
         m="--mjlab ${MJLAB_PREFIX:-/tmp/site_mjlab} --mjlab-deps ${MJLAB_DEPS:-/tmp/site}"
         run $b --scenario env --task walk --worlds 4096 16384 $m --json "$out/mjlab_env.json"
