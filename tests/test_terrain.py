@@ -192,16 +192,18 @@ def test_cell_table_round_trips_through_usd(tmp_path):
 # ---------------------------------------------------------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
-def sphere_probe(tmp_path_factory):
+@pytest.fixture(scope="module", params=["meshes", "boxes"])
+def sphere_probe(request, tmp_path_factory):
     """A U cell (r = 0.3) and a sharp cell (r = 0) 3 m apart; zero gravity for the wall press (world 0), gravity
     for the drop onto the arc (world 1) and the corner push (world 2). Each sphere carries a quarter of the
-    robot's mass, its share when bracing. Returns per-step sphere positions (steps, 3, 3) and the cell centres."""
+    robot's mass, its share when bracing. "meshes": the cells' USD meshes with Newton's collision pipeline;
+    "boxes": the cells as boxes (terrain.cell_boxes) with MuJoCo's own collision. The project's contact gap either
+    way. Returns per-step sphere positions (steps, 3, 3) and the cell centres."""
     cells = [T.ChimneyCell(width=0.9, radius=0.3, length=2.0), T.ChimneyCell(width=0.9, radius=0.0, length=2.0)]
     grid = T.chimney_row(cells, "probe", spacing=3.0)
-    path = write_terrain_usd(grid, tmp_path_factory.mktemp("terrain") / "probe.usdc")
     cx = grid.origins[:, 0]
-    starts = [(cx[0] - 0.45 + R + 1e-3, 0.0, 2.0), (cx[0] - 0.45 + 0.05, 0.0, 1.2), (cx[1] - 0.45 + R + 1e-3, 0.0, R + 1e-3)]
+    starts = [(cx[0] - 0.45 + R + 1e-3, 0.0, 2.0), (cx[0] - 0.45 + 0.05, 0.0, 1.2),
+              (cx[1] - 0.45 + R + 1e-3, 0.0, R + 1e-3)]
     pushes = [(-200.0, 0.0, 0.0), (0.0, 0.0, 0.0), (-141.4, 0.0, -141.4)]  # 200 N into the wall / the corner
     scene = newton.ModelBuilder(up_axis=newton.Axis.Z)
     newton.solvers.SolverMuJoCo.register_custom_attributes(scene)
@@ -211,20 +213,30 @@ def sphere_probe(tmp_path_factory):
                           inertia=wp.mat33(np.eye(3) * 0.4 * robot.TOTAL_MASS / 4 * R * R))
         b.add_shape_sphere(body, radius=R, cfg=newton.ModelBuilder.ShapeConfig(mu=0.8, density=0.0))
         scene.add_world(b)
-    scene.add_usd(str(path))
+    boxes = request.param == "boxes"
+    if boxes:
+        wall = newton.ModelBuilder.ShapeConfig(mu=0.8)
+        for cell, c in zip(cells, cx):
+            for x, y, z, pitch, hx, hy, hz in T.cell_boxes(cell, centre=(c, 0.0)):
+                about_y = wp.quat_from_axis_angle(wp.vec3(0.0, 1.0, 0.0), float(pitch))
+                scene.add_shape_box(-1, xform=wp.transform(wp.vec3(x, y, z), about_y), hx=hx, hy=hy, hz=hz, cfg=wall)
+    else:
+        scene.add_usd(str(write_terrain_usd(grid, tmp_path_factory.mktemp("terrain") / "probe.usdc")))
     scene.add_ground_plane()
+    sim = replace(SimConfig(), use_mujoco_contacts=boxes)
+    scene.shape_gap = [sim.contact_gap] * len(scene.shape_gap)  # as World sets it
     model = scene.finalize(device="cpu")
-    sim = replace(SimConfig(), use_mujoco_contacts=False)
     solver = newton.solvers.SolverMuJoCo(model, **solver_kwargs(sim))
-    pipe = newton.CollisionPipeline(model)
-    contacts = pipe.contacts()
+    pipe = None if boxes else newton.CollisionPipeline(model)
+    contacts = None if boxes else pipe.contacts()
     s0, s1, ctrl = model.state(), model.state(), model.control()
     force = wp.array([wp.spatial_vector(*f, 0.0, 0.0, 0.0) for f in pushes], dtype=wp.spatial_vector, device="cpu")
     traj = []
     for _ in range(300):  # 1.5 s
         s0.clear_forces()
         wp.copy(s0.body_f, force)
-        pipe.collide(s0, contacts)
+        if pipe is not None:
+            pipe.collide(s0, contacts)
         solver.step(s0, s1, ctrl, contacts, sim.dt)
         s0, s1 = s1, s0
         traj.append(s0.body_q.numpy()[:, :3].copy())
