@@ -212,7 +212,7 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
     per_physics = time_steps(physics, dev, steps, repeats, warmup)
     cells = env.buf.cell.numpy()
     t = env.table
-    boxes = None if not cfg.terrain_boxes else cell_box_table(t)[cells]
+    boxes = None if not cfg.terrain_boxes else cell_box_table(t, cfg.terrain_box_tile)[cells]
     raw = World(num_worlds, str(dev), waist=cfg.waist, sim=env.world.sim,
                 terrain=None if cfg.terrain_boxes else resolve_terrain(cfg), cell_boxes=boxes,
                 origins=t.origins[cells], folds=t.params["spawn_fold"][cells], stances=t.params["spawn_foot_x"][cells])

@@ -12,6 +12,7 @@ too, or launch the same kernels one by one). torch sees every buffer through ``w
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 from pathlib import Path
 
@@ -93,16 +94,27 @@ def resolve_terrain(cfg: EnvConfig) -> Path | None:
     return path
 
 
-def cell_box_table(t: TerrainGrid) -> np.ndarray:
-    """Every cell of a chimney terrain as boxes at its place in the grid (cells x boxes x 7, terrain.BOX_FIELDS)."""
+def cell_box_table(t: TerrainGrid, tile: float = 0.0) -> np.ndarray:
+    """Every cell of a chimney terrain as boxes at its place in the grid (cells x boxes x 7, terrain.BOX_FIELDS). With
+    ``tile`` > 0 [m] the wall faces are tiles about that size carrying the cells' roughness, the same tile count in
+    every cell; 0: one smooth box per face."""
     if "radius" not in t.params:
         raise ValueError(f"terrain_boxes needs a chimney terrain (climb_grid, climb_eval), not {t.name!r}")
-    p = t.params
-    return np.stack([
-        cell_boxes(ChimneyCell(width=float(p["width"][c]), radius=float(p["radius"][c]), length=float(p["length"][c])),
-                   centre=t.origins[c, :2])
-        for c in range(t.num_cells)
-    ])
+    if tile < 0:
+        raise ValueError(f"terrain_box_tile must be >= 0 m, got {tile}")
+    p, n = t.params, t.num_cells
+    cells = [
+        ChimneyCell(width=float(p["width"][c]), radius=float(p["radius"][c]), length=float(p["length"][c]),
+                    roughness=float(p.get("roughness", np.zeros(n))[c]),
+                    roughness_scale=float(p.get("roughness_scale", np.full(n, 0.3))[c]),
+                    seed=int(p.get("seed", np.arange(n))[c]))
+        for c in range(n)
+    ]
+    tiles = (1, 1)
+    if tile > 0:
+        face = cells[0].height - cells[0].arc_height  # the wall above the arc, the same in every cell
+        tiles = (math.ceil(max(c.length for c in cells) / tile), math.ceil(face / tile))
+    return np.stack([cell_boxes(cell, centre=t.origins[c, :2], tiles=tiles) for c, cell in enumerate(cells)])
 
 
 def flat_table() -> TerrainGrid:
@@ -200,7 +212,7 @@ class KleiynEnv(VecEnv):
         folds = t.params["spawn_fold"]
         if not cfg.waist and np.any(folds != 0):  # any cell: the curriculum may send a world there later
             raise ValueError("the no-waist robot does not fit this terrain's narrowest chimneys (they need the waist)")
-        self._cell_boxes = cell_box_table(t) if cfg.terrain_boxes else None  # (cells, boxes, 7)
+        self._cell_boxes = cell_box_table(t, cfg.terrain_box_tile) if cfg.terrain_boxes else None  # (cells, boxes, 7)
         self.world = World(
             n, device, waist=cfg.waist, sim=cfg.sim, terrain=None if cfg.terrain_boxes else terrain,
             origins=t.origins[cells], folds=folds[cells], stances=t.params["spawn_foot_x"][cells],

@@ -143,22 +143,35 @@ BOX_ARC_SEGMENTS = 12  # chord sagitta about 2 mm for r = 0.3 m at the floor end
 BOX_FIELDS = ("x", "y", "z", "pitch", "hx", "hy", "hz")  # one row of cell_boxes
 
 
-def cell_boxes(cell: ChimneyCell, centre=(0.0, 0.0), segments: int = BOX_ARC_SEGMENTS) -> np.ndarray:
-    """A smooth cell (its roughness left out) as boxes, for MuJoCo's own collision: per wall the face above the arc
-    and one slab behind each chord of the arc, whose inner face lies on the chord. Rows as BOX_FIELDS: centre, the
-    rotation about +y (radians), half-extents; the same count, 2 x (1 + segments), for every cell, so that a world
-    can be given another cell by moving and resizing its boxes."""
+def cell_boxes(cell: ChimneyCell, centre=(0.0, 0.0), segments: int = BOX_ARC_SEGMENTS,
+               tiles: tuple[int, int] = (1, 1)) -> np.ndarray:
+    """A cell as boxes, for MuJoCo's own collision: per wall its face above the arc as ``tiles`` (along y, along z)
+    boxes, and one slab behind each chord of the arc, whose inner face lies on the chord. With more than one tile the
+    face carries the cell's roughness: each tile stands out of the wall by the displacement at its centre (piecewise
+    constant, so bounded and seeded as the meshes'; the arc stays smooth); one tile is the smooth wall. Rows as
+    BOX_FIELDS: centre, the rotation about +y (radians), half-extents; the same count, 2 x (tiles + segments), for
+    every cell, so that a world can be given another cell by moving and resizing its boxes."""
     w2, r, rv, h, t, half_y = cell.width / 2, cell.radius, cell.arc_height, cell.height, WALL_THICKNESS, cell.length / 2
+    ny, nz = tiles
+    if ny < 1 or nz < 1:
+        raise ValueError(f"tiles must be positive counts, got {tiles}")
+    ty, tz = cell.length / ny, (h - rv) / nz
+    yc = -half_y + ty * (np.arange(ny) + 0.5)
+    zc = rv + tz * (np.arange(nz) + 0.5)
     phi = np.linspace(math.pi / 2, 0.0, segments + 1)
     arc = np.stack([-w2 + r - r * np.cos(phi), rv - rv * np.sin(phi)], axis=1)  # left wall, floor end first
     rows = []
     for side in (-1.0, 1.0):
+        rough = ny * nz > 1
+        d = cell.displacement(yc[:, None], zc[None, :], int(side)) if rough else np.zeros((ny, nz))
+        for i in range(ny):
+            for j in range(nz):  # inner face at x = side (w/2 - d): d > 0 stands into the gap
+                rows.append((side * (w2 - d[i, j] + t / 2), yc[i], zc[j], 0.0, t / 2, ty / 2, tz / 2))
         pts = arc * np.array([-side, 1.0])  # the right wall mirrors the left
-        rows.append((side * (w2 + t / 2), 0.0, (rv + h) / 2, 0.0, t / 2, half_y, (h - rv) / 2))
         for p0, p1 in zip(pts[:-1], pts[1:]):
-            d = p1 - p0
-            c = float(np.hypot(*d))
-            n = np.array([d[1], -d[0]]) / c * -side  # unit normal of the chord pointing into the gap
+            dp = p1 - p0
+            c = float(np.hypot(*dp))
+            n = np.array([dp[1], -dp[0]]) / c * -side  # unit normal of the chord pointing into the gap
             mid = (p0 + p1) / 2 - n * t / 2
             # The box's local z axis, R_y(pitch) (0, 0, 1) = (sin, cos), points out of the gap: its +z face is inside
             # the wall, its -z face on the chord.
@@ -287,6 +300,8 @@ def _chimney_table(name, cells, coords, levels, columns, spacing) -> TerrainGrid
             "width": np.asarray([c.width for c in cells]),
             "radius": np.asarray([c.radius for c in cells]),
             "roughness": np.asarray([c.roughness for c in cells]),
+            "roughness_scale": np.asarray([c.roughness_scale for c in cells]),
+            "seed": np.asarray([c.seed for c in cells], dtype=np.float64),  # the roughness field's
             "length": np.asarray([c.length for c in cells]),
             # The starting pose (robot.spawn_pose): waist fold and feet fore/aft of the waist.
             "spawn_fold": np.asarray(folds),

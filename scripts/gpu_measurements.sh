@@ -38,6 +38,8 @@ for step in $steps; do
         v="python -m kleiyn_newton.bench --steps 30 --repeats 2 --warmup 5"
         run $v --scenario env --task climb walk --worlds 4096 --json "$out/env_gap5mm.json"
         run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true --json "$out/env_boxes.json"
+        run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true terrain_box_tile=0.5 \
+            --json "$out/env_boxes_tiled.json"
         run $v --scenario env --task climb walk --worlds 4096 --sim iterations=10 --json "$out/env_iter10.json"
         run $v --scenario env --task climb --worlds 4096 --sim contact_gap=0.02 --json "$out/env_gap2cm.json"
         run $v --scenario env --task climb --worlds 16384 --env terrain_boxes=true --json "$out/env_boxes_16384.json" ;;

@@ -93,6 +93,36 @@ def test_cell_boxes_face_the_gap_along_the_arc_chords(radius):
             assert start == pytest.approx(end, abs=1e-9)
 
 
+def test_cell_box_tiles_carry_the_bounded_seeded_roughness():
+    """With tiles, each wall's face above the arc is a grid of boxes that covers it exactly (no gap, no overlap along
+    the wall), each standing out by at most the roughness; none at roughness 0; the same seed, the same tiles."""
+    ny, nz, k = 7, 6, T.BOX_ARC_SEGMENTS
+    rough = T.ChimneyCell(width=1.0, radius=0.1, roughness=0.03, length=3.5, seed=4)
+    smooth = replace(rough, roughness=0.0)
+    for cell in (rough, smooth):
+        rows = T.cell_boxes(cell, tiles=(ny, nz))
+        assert rows.shape == (2 * (ny * nz + k), 7)
+        for side, block in ((-1.0, rows[: ny * nz]), (1.0, rows[ny * nz + k : 2 * ny * nz + k])):
+            x, y, z, pitch, hx, hy, hz = block.T
+            assert np.all(pitch == 0.0)
+            stand_out = side * (side * cell.width / 2 - (x - side * hx))  # inner face's offset into the gap
+            assert np.abs(stand_out).max() <= cell.roughness + 1e-12
+            # The tiles' (y, z) rectangles cover [-L/2, L/2] x [rv, h] exactly: areas add up, no two overlap.
+            assert np.sum(4 * hy * hz) == pytest.approx(cell.length * (cell.height - cell.arc_height))
+            lo, hi = np.stack([y - hy, z - hz], 1), np.stack([y + hy, z + hz], 1)
+            assert lo.min(0) == pytest.approx([-cell.length / 2, cell.arc_height])
+            assert hi.max(0) == pytest.approx([cell.length / 2, cell.height])
+            inter = np.clip(np.minimum(hi[:, None], hi[None]) - np.maximum(lo[:, None], lo[None]), 0, None).prod(-1)
+            assert np.allclose(inter - np.diag(np.diag(inter)), 0.0)
+            if cell.roughness == 0.0:
+                assert np.allclose(stand_out, 0.0)
+            else:
+                assert np.ptp(stand_out) > cell.roughness / 3  # a rough wall, not a shifted one
+    assert np.array_equal(T.cell_boxes(rough, tiles=(ny, nz)), T.cell_boxes(replace(rough), tiles=(ny, nz)))
+    other_seed = T.cell_boxes(replace(rough, seed=5), tiles=(ny, nz))
+    assert not np.array_equal(T.cell_boxes(rough, tiles=(ny, nz)), other_seed)
+
+
 @pytest.mark.parametrize("width", [0.75, 0.9, 1.1])
 def test_gap_and_height(width):
     cell = T.ChimneyCell(width=width, radius=0.2)

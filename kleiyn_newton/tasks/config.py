@@ -74,8 +74,11 @@ class EnvConfig:
     terrain: str = "climb_grid"  # a committed terrain (climb_grid, climb_eval, walk_grid), "flat", or a USD path
     fixed_radius: float | None = None  # build a one-level chimney grid with this junction radius r (r ablation)
     # A chimney terrain's cells as per-world boxes (terrain.cell_boxes; MuJoCo's own collision) instead of its meshes:
-    # each world holds its own cell, moved and resized when the world changes cell. The walls' roughness is left out.
+    # each world holds its own cell, moved and resized when the world changes cell. terrain_box_tile > 0 [m] splits
+    # the wall faces into tiles of about that size that carry the roughness (piecewise constant; the arcs stay
+    # smooth); 0 leaves the roughness out.
     terrain_boxes: bool = False
+    terrain_box_tile: float = 0.0
     # Commands: name -> (low, high), resampled at reset and every ``command_resample_s``.
     commands: dict[str, tuple[float, float]] = field(default_factory=dict)
     command_resample_s: float = 10.0
