@@ -122,18 +122,17 @@ def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, w
 
 
 def _climb_boxes_world(num_worlds: int, device, sim):
-    """The CGCL grid's level-0 cells (smooth, r = 0.3 m; the widths in turn) as per-world boxes for MuJoCo's own
+    """The CGCL grid's level-0 cells (smooth, r = 0.3 m; the columns in turn) as per-world boxes for MuJoCo's own
     collision, each world holding only its own cell; every robot in its cell's spawn pose (as the env starts)."""
-    from kleiyn_newton import terrain as T  # noqa: PLC0415
+    from kleiyn_newton import paths  # noqa: PLC0415
+    from kleiyn_newton.assets.terrain import read_cell_table  # noqa: PLC0415
+    from kleiyn_newton.env import cell_box_table  # noqa: PLC0415
     from kleiyn_newton.world import World  # noqa: PLC0415
 
-    grid = T.ClimbGridConfig()
-    cells = [grid.cell(0, c) for c in range(len(grid.widths))]
-    pick = np.arange(num_worlds) % len(cells)
-    spawn = [T.chimney_spawn(c) for c in cells]  # (waist height, fold, foot x)
-    return World(num_worlds, device, sim=sim, cell_boxes=np.stack([T.cell_boxes(cells[i]) for i in pick]),
-                 origins=np.array([(0.0, 0.0, spawn[i][0]) for i in pick]),
-                 folds=np.array([spawn[i][1] for i in pick]), stances=np.array([spawn[i][2] for i in pick]))
+    t = read_cell_table(paths.TERRAINS["climb_grid"])
+    cells = t.cell(0, 0) + np.arange(num_worlds) % t.num_columns  # level-major: level 0 is the first row
+    return World(num_worlds, device, sim=sim, cell_boxes=cell_box_table(t)[cells], origins=t.origins[cells],
+                 folds=t.params["spawn_fold"][cells], stances=t.params["spawn_foot_x"][cells])
 
 
 def contacts_per_world(world) -> float:

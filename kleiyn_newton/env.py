@@ -32,7 +32,9 @@ from kleiyn_newton.kernels import randomization as kr
 from kleiyn_newton.kernels import rewards as kw
 from kleiyn_newton.kernels import state as ks
 from kleiyn_newton.tasks import EnvConfig, make_config
-from kleiyn_newton.terrain import ChimneyCell, ClimbGridConfig, TerrainGrid, WalkGridConfig, cell_boxes, chimney_grid
+from kleiyn_newton.terrain import (
+    ChimneyCell, ClimbGridConfig, TerrainGrid, WalkGridConfig, box_poses, cell_boxes, chimney_grid,
+)
 from kleiyn_newton.world import RobotIndex, World
 
 # -- observation layouts (sizes from the robot spec) ---------------------------------------------------------------
@@ -296,16 +298,10 @@ class KleiynEnv(VecEnv):
         self.c_cell_spawn_q = wp.array(spawn.astype(np.float32), dtype=float)
         self.c_body_com = self.world.model.body_com
         if self._cell_boxes is not None:
-            rows = self._cell_boxes.reshape(-1, 7)
-            half = np.sin(rows[:, 3] / 2)
-            xform = np.concatenate([rows[:, :3], np.zeros((len(rows), 1)), half[:, None], np.zeros((len(rows), 1)),
-                                    np.cos(rows[:, 3] / 2)[:, None]], axis=1)  # position, quaternion (xyzw) about +y
-            shape = (t.num_cells, self._cell_boxes.shape[1])
-            self.c_cell_box_xform = wp.array(xform.astype(np.float32).reshape(*shape, 7), dtype=wp.transform)
-            self.c_cell_box_scale = wp.array(rows[:, 4:].astype(np.float32).reshape(*shape, 3), dtype=wp.vec3)
-            worlds, first = np.unique(self.world.model.shape_world.numpy(), return_index=True)
-            first = first[worlds >= 0]  # where each world's shapes start (global shapes are world -1)
-            self.c_box_shape = wp.array(first[:, None] + np.asarray(self.world.cell_box_shapes)[None, :], dtype=int)
+            self.c_cell_box_xform = wp.array(box_poses(self._cell_boxes).astype(np.float32), dtype=wp.transform)
+            self.c_cell_box_scale = wp.array(self._cell_boxes[..., 4:].astype(np.float32), dtype=wp.vec3)
+            box_shape = self.world.first_shape[:, None] + np.asarray(self.world.cell_box_shapes)[None, :]
+            self.c_box_shape = wp.array(box_shape, dtype=int)
         dt = cfg.sim.control_dt
         self._dt_scale = dt if cfg.reward_dt_scale else 1.0
         steps = lambda seconds: max(1, round(seconds / dt))  # noqa: E731
@@ -327,11 +323,8 @@ class KleiynEnv(VecEnv):
         """Per-world foot friction, link masses and inertias (legged_gym draws these once, at creation)."""
         cfg, m, idx = self.cfg, self.world.model, self.index
         n, bpw = self.num_envs, idx.bodies_per_world
-        foot_shape = np.zeros((n, 4), dtype=np.int32)
-        worlds, first = np.unique(m.shape_world.numpy(), return_index=True)  # global shapes are world -1
-        first_shape = first[worlds >= 0]  # where each world's shapes start
-        foot_shape[:] = first_shape[:, None] + np.asarray(idx.foot_shapes)[None, :]
-        self._foot_shape = wp.array(foot_shape, dtype=int)
+        foot_shape = self.world.first_shape[:, None] + np.asarray(idx.foot_shapes)[None, :]
+        self._foot_shape = wp.array(foot_shape.astype(np.int32), dtype=int)
         rz = cfg.randomization
         if rz.enabled:
             mass0 = wp.array(m.body_mass.numpy()[:bpw], dtype=float)
@@ -572,13 +565,19 @@ class KleiynEnv(VecEnv):
         with wp.ScopedDevice(self.world.device):
             b.level.assign(level)
             b.cell.assign((level * self.table.num_columns + columns).astype(np.int32))
+        self._restart_all()
+        return True
+
+    def _restart_all(self):
+        """Every world starts a new episode at its current ``buf.cell`` (outside the step, e.g. after a resume)."""
+        b = self.buf
+        with wp.ScopedDevice(self.world.device):
             b.reset.fill_(True)
             b.reset_world_mask.assign(np.arange(self.num_envs + 1) < self.num_envs)  # the last entry: world -1
             self._reset_masked()
             self._first_observation()
             b.reset.zero_()
             b.reset_world_mask.zero_()
-        return True
 
     # -- convenience ------------------------------------------------------------------------------------------------
     def term_view(self, name: str) -> torch.Tensor:

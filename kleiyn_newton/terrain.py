@@ -182,6 +182,14 @@ def cell_boxes(cell: ChimneyCell, centre=(0.0, 0.0), segments: int = BOX_ARC_SEG
     return out
 
 
+def box_poses(rows: np.ndarray) -> np.ndarray:
+    """Newton transforms (px, py, pz, qx, qy, qz, qw) of cell_boxes rows: the centre, and the rotation about +y."""
+    rows = np.asarray(rows, dtype=np.float64)
+    half = rows[..., 3:4] / 2
+    zero = np.zeros_like(half)
+    return np.concatenate([rows[..., :3], zero, np.sin(half), zero, np.cos(half)], axis=-1)
+
+
 SPAWN_MAX_SLOPE = math.radians(15.0)
 
 

@@ -22,6 +22,7 @@ from kleiyn_newton.assets.robot import ROBOT_PRIM, WAIST_VARIANT_SET
 from kleiyn_newton.assets.terrain import TERRAIN_FRICTION, read_cell_table
 from kleiyn_newton.paths import ROBOT_USD
 from kleiyn_newton.robot import SPEC, STANDING_HEIGHT, RobotSpec
+from kleiyn_newton.terrain import box_poses
 
 
 def resolve_device(device: str | None = None) -> wp.context.Device:
@@ -266,13 +267,13 @@ class World:
         per_world = robot.shape_count
         scene.replicate(robot, num_worlds)  # all worlds share one space; they never collide with each other
         self.cell_box_shapes = tuple(box_shapes)  # per-world shape index of each box, within its world's block
-        for w in range(num_worlds):
-            for k, local in enumerate(box_shapes):
-                x, y, z, pitch, hx, hy, hz = cell_boxes[w, k]
-                i = w * per_world + local
-                about_y = wp.quat_from_axis_angle(wp.vec3(0.0, 1.0, 0.0), float(pitch))
-                scene.shape_transform[i] = wp.transform((x, y, z), about_y)
-                scene.shape_scale[i] = (hx, hy, hz)
+        if box_shapes:
+            poses = box_poses(cell_boxes)
+            for w in range(num_worlds):
+                for k, local in enumerate(box_shapes):
+                    i = w * per_world + local
+                    scene.shape_transform[i] = wp.transform(poses[w, k, :3], poses[w, k, 3:])
+                    scene.shape_scale[i] = tuple(cell_boxes[w, k, 4:])
         scene.add_ground_plane(cfg=ground, label="ground")
         self.terrain = None
         if terrain is not None:
@@ -306,6 +307,8 @@ class World:
         with wp.ScopedDevice(self.device):
             self.model = scene.finalize(device=self.device)
             self.index = RobotIndex.from_model(self.model)
+            worlds, first = np.unique(self.model.shape_world.numpy(), return_index=True)
+            self.first_shape = first[worlds >= 0]  # where each world's block of shapes starts (global ones: world -1)
             spawn = self.spawn_joint_q(origins, folds, stances).ravel()
             self.model.joint_q.assign(spawn)
             self.model.joint_target_q.assign(spawn)  # PD-held in the spawn pose until told otherwise

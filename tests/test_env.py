@@ -440,11 +440,7 @@ def test_box_terrain_follows_each_world_to_its_new_cell(small_climb_terrain):
     assert env.load_state_dict({"global_step": 0, "level": torch.tensor([2, 1, 0, 2])})
     columns = np.array([1, 0, 1, 0])  # and another width each: move every world by hand to (level, column)
     b.cell.assign((b.level.numpy() * t.num_columns + columns).astype(np.int32))
-    b.reset.fill_(True)
-    b.reset_world_mask.assign(np.arange(N + 1) < N)
-    env._reset_masked()
-    b.reset.zero_()
-    b.reset_world_mask.zero_()
+    env._restart_all()
     zero = torch.zeros(N, env.num_actions)
     for _ in range(25):
         env.step(zero)

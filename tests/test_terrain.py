@@ -78,6 +78,9 @@ def test_cell_boxes_face_the_gap_along_the_arc_chords(radius):
             inward = -ez
             assert inward[1] >= -1e-9 and side * inward[0] <= 1e-9  # faces up and towards the gap's centre
             assert hy == pytest.approx(cell.length / 2)
+        for row, pose in zip(block, T.box_poses(block)):  # Newton's transform of a row: R_y(pitch) as Warp builds it
+            q = wp.quat_from_axis_angle(wp.vec3(0.0, 1.0, 0.0), float(row[3]))
+            assert pose == pytest.approx([*row[:3], q[0], q[1], q[2], q[3]], abs=1e-6)  # Warp: float32
         points = np.array([p for e in edges for p in e])
         if radius > 0:
             f = ((points[:, 0] - side * (w2 - radius)) / radius) ** 2 + ((points[:, 1] - rv) / rv) ** 2
@@ -247,9 +250,9 @@ def sphere_probe(request, tmp_path_factory):
     if boxes:
         wall = newton.ModelBuilder.ShapeConfig(mu=0.8)
         for cell, c in zip(cells, cx):
-            for x, y, z, pitch, hx, hy, hz in T.cell_boxes(cell, centre=(c, 0.0)):
-                about_y = wp.quat_from_axis_angle(wp.vec3(0.0, 1.0, 0.0), float(pitch))
-                scene.add_shape_box(-1, xform=wp.transform(wp.vec3(x, y, z), about_y), hx=hx, hy=hy, hz=hz, cfg=wall)
+            rows = T.cell_boxes(cell, centre=(c, 0.0))
+            for (hx, hy, hz), pose in zip(rows[:, 4:], T.box_poses(rows)):
+                scene.add_shape_box(-1, xform=wp.transform(pose[:3], pose[3:]), hx=hx, hy=hy, hz=hz, cfg=wall)
     else:
         scene.add_usd(str(write_terrain_usd(grid, tmp_path_factory.mktemp("terrain") / "probe.usdc")))
     scene.add_ground_plane()
