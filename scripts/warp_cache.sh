@@ -2,7 +2,8 @@
 # Warp's kernel cache, carried from one fresh GPU machine to the next. A fresh machine compiles Newton's,
 # MuJoCo-Warp's and the project's kernels for CUDA on first use: on an H100 that took over 7 minutes of a 30-minute
 # lease (2026-12-14). The cache is keyed by kernel source, options and GPU architecture, so the binaries of one
-# Hopper card (H100, H200: sm_90) serve the next; a stale or foreign entry is just recompiled.
+# Hopper card (H100, H200: sm_90) serve the next; a stale or foreign entry is just recompiled. scripts/warp_aot.py
+# builds such a cache without a GPU: WARP_CACHE_PATH=DIR bash scripts/warp_cache.sh pack OUTDIR packs it.
 #   bash scripts/warp_cache.sh pack OUTDIR      # on the GPU machine after a run: OUTDIR/warp_cache.tgz.NN, 15 MB parts
 #   bash scripts/warp_cache.sh collect DIR      # on the GPU machine, per call: stash the parts that came in DIR
 #   bash scripts/warp_cache.sh unpack           # once all parts are stashed: restore the cache

@@ -1,0 +1,75 @@
+"""Compile, on a machine without a GPU, the CUDA kernels that the GPU runs will load, into Warp's kernel cache.
+
+A fresh GPU machine spends minutes of its lease compiling Newton's, MuJoCo-Warp's and the project's kernels on first
+use. Warp's NVRTC compiles for a named architecture without a device (``wp.compile_aot_module(arch=...)``), and a
+module's cache entry is keyed by its source hash, which does not depend on the device. So: run the workloads here on
+the CPU at a tiny size (that creates every module and kernel overload the GPU runs will use), then compile each
+loaded module for the GPU's architecture into the cache, and carry the cache over (scripts/warp_cache.sh). A module
+that the GPU path creates differently (or only there) is simply compiled there as before.
+
+    python scripts/warp_aot.py [--arch 90] [--out DIR]   # then: bash scripts/warp_cache.sh pack DIR_FOR_PARTS
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import warp as wp
+
+# the workloads of scripts/gpu_measurements.sh and train.py, at the smallest size that takes the same code paths
+WORKLOADS = [
+    ["--scenario", "env", "--task", "climb", "walk", "--worlds", "2", "--steps", "2", "--repeats", "1",
+     "--warmup", "1", "--profile", "1"],
+    ["--scenario", "env", "--task", "climb", "--worlds", "2", "--steps", "2", "--repeats", "1", "--warmup", "1",
+     "--env", "terrain_boxes=true", "terrain_box_tile=0.5"],
+    ["--worlds", "2", "--steps", "2", "--repeats", "1", "--warmup", "1", "--terrain", "flat", "climb_grid",
+     "climb_boxes", "walk_grid"],
+    ["--worlds", "2", "--steps", "2", "--repeats", "1", "--warmup", "1", "--terrain", "flat", "climb_grid",
+     "--sim", "use_mujoco_contacts=false"],
+    ["--scenario", "train", "--task", "climb", "walk", "--worlds", "2", "--iterations", "1"],
+]
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--arch", type=int, nargs="+", default=[90], help="CUDA architectures (90: H100, H200)")
+    p.add_argument("--ptx", action="store_true", help="also write PTX (for drivers that cannot load the cubin)")
+    p.add_argument("--out", default="warp_aot_cache", help="a cache tree to unpack over ~/.cache/warp on the GPU")
+    args = p.parse_args()
+
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    from kleiyn_newton import bench
+
+    for argv in WORKLOADS:
+        print("workload:", " ".join(argv), flush=True)
+        bench.main([*argv, "--device", "cpu"])
+
+    from warp._src import context
+
+    # only the modules whose kernels ran: importing Newton registers many more (cloth, soft contacts, ...)
+    modules = [m for m in context.user_modules.values() if m.execs]
+    # the same layout as the kernel cache (version/module_id/files), without this machine's CPU objects
+    root = os.path.join(args.out, os.path.basename(os.path.normpath(wp.config.kernel_cache_dir)))
+    print(f"compiling {len(modules)} modules for sm_{args.arch} into {root}", flush=True)
+    t0 = time.time()
+    failed = 0
+    for i, module in enumerate(modules):
+        try:
+            module_dir = os.path.join(root, module.get_module_identifier())
+            wp.compile_aot_module(module, arch=args.arch, module_dir=module_dir)
+            if args.ptx:
+                wp.compile_aot_module(module, arch=args.arch, module_dir=module_dir, use_ptx=True)
+        except Exception as e:  # a module without compilable kernels, or one NVRTC rejects: the GPU compiles it
+            failed += 1
+            print(f"  skipped {module.name}: {str(e).splitlines()[0][:120]}")
+        if (i + 1) % 20 == 0:
+            print(f"  {i + 1}/{len(modules)} in {time.time() - t0:.0f} s", flush=True)
+    print(f"done: {len(modules) - failed} compiled, {failed} skipped, {time.time() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
