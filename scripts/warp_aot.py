@@ -36,7 +36,9 @@ WORKLOADS = [
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--arch", type=int, nargs="+", default=[90], help="CUDA architectures (90: H100, H200)")
-    p.add_argument("--ptx", action="store_true", help="also write PTX (for drivers that cannot load the cubin)")
+    # Warp loads PTX instead of a cubin when the driver is at least as new as its NVRTC (CUDA 13.4 for warp 1.19),
+    # and then compiles for min(device arch, its default PTX arch, 75): write both, the GPU host's driver decides
+    p.add_argument("--ptx-arch", type=int, default=75, help="also write PTX for this architecture (0: none)")
     p.add_argument("--out", default="warp_aot_cache", help="a cache tree to unpack over ~/.cache/warp on the GPU")
     args = p.parse_args()
 
@@ -60,8 +62,8 @@ def main() -> int:
         try:
             module_dir = os.path.join(root, module.get_module_identifier())
             wp.compile_aot_module(module, arch=args.arch, module_dir=module_dir)
-            if args.ptx:
-                wp.compile_aot_module(module, arch=args.arch, module_dir=module_dir, use_ptx=True)
+            if args.ptx_arch:
+                wp.compile_aot_module(module, arch=args.ptx_arch, module_dir=module_dir, use_ptx=True)
         except Exception as e:  # a module without compilable kernels, or one NVRTC rejects: the GPU compiles it
             failed += 1
             print(f"  skipped {module.name}: {str(e).splitlines()[0][:120]}")
