@@ -7,7 +7,8 @@ of the environment or training configuration can be overridden: --set env.curric
 train.algorithm.learning_rate=3e-4 env.rewards.tracking_velocity=2.0 ...
 
 Multi-GPU: torchrun --nproc_per_node=K train.py --task climb (each rank its own GPU, worlds and seed; rsl-rl
-synchronises gradients and normalisers; rank 0 logs and saves).
+synchronises gradients and normalisers; rank 0 logs and saves). With --device cpu the K processes synchronise over
+gloo instead of NCCL (how the tests check that path).
 """
 
 from __future__ import annotations
@@ -72,8 +73,8 @@ def main(argv: list[str] | None = None) -> int:
         device = f"cuda:{rank}"
     if device.startswith("cuda") and not torch.cuda.is_available():
         raise UserError(f"--device {device}: no CUDA device is available")
-    if world_size > 1 and device != f"cuda:{rank}":
-        raise UserError(f"under torchrun every rank needs its own GPU (rank {rank} got --device {device})")
+    if world_size > 1 and device not in (f"cuda:{rank}", "cpu"):
+        raise UserError(f"under torchrun every rank needs its own GPU, cuda:{rank} (rank {rank} got --device {device})")
 
     resume_ckpt = tr.find_checkpoint(args.resume) if args.resume else None
     if resume_ckpt is not None:

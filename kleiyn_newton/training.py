@@ -276,6 +276,22 @@ class Runner(OnPolicyRunner):
         self.deadline = deadline  # time.time() after which learn() stops (TimeLimitReached) after logging
         self._wrap_logger()
 
+    def _configure_multi_gpu(self) -> None:
+        """rsl-rl's, and on the CPU the same over gloo (NCCL needs GPUs): ``torchrun --nproc_per_node=K train.py
+        --device cpu`` runs K processes that synchronise as K GPUs would, which is how the tests check that path."""
+        if self.device != "cpu" or int(os.getenv("WORLD_SIZE", "1")) <= 1:
+            super()._configure_multi_gpu()
+            return
+        self.gpu_world_size = int(os.environ["WORLD_SIZE"])
+        self.is_distributed = True
+        self.gpu_local_rank = int(os.getenv("LOCAL_RANK", "0"))
+        self.gpu_global_rank = int(os.getenv("RANK", "0"))
+        self.cfg["multi_gpu"] = {"global_rank": self.gpu_global_rank, "local_rank": self.gpu_local_rank,
+                                 "world_size": self.gpu_world_size}
+        if not torch.distributed.is_initialized():
+            torch.distributed.init_process_group(backend="gloo", rank=self.gpu_global_rank,
+                                                 world_size=self.gpu_world_size)
+
     def save(self, path: str, infos: dict | None = None) -> None:
         saved = self.alg.save()
         saved["iter"] = self.current_learning_iteration

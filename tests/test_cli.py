@@ -187,3 +187,29 @@ def test_evaluation_uses_the_specified_walls_whatever_the_training_terrain():
     assert cfg.curriculum.mode == "fixed" and cfg.commands == {"vz": (0.5, 0.5)} and cfg.num_envs == 3
     assert cfg.command_resample_s > cfg.episode_length_s == 4.0
     assert trained_on.terrain_boxes  # the training config itself is left as it was
+
+
+def test_torchrun_ranks_train_their_own_worlds_in_step_and_only_rank_0_writes(tmp_path):
+    """The multi-GPU path of issue 9, on two CPU processes (gloo in place of NCCL): each rank steps its own worlds
+    (another seed), rsl-rl keeps the ranks' networks and normalisers identical, and only rank 0 logs and saves."""
+    dump = tmp_path / "dump"
+    dump.mkdir()
+    proc = subprocess.run(
+        [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
+         str(REPO / "tests" / "torchrun_worker.py"), str(dump), "--task", "walk", "--num-envs", "4",
+         "--max-iterations", "2", "--device", "cpu", "--logdir", str(tmp_path / "logs"), "--run-name", "d"],
+        cwd=REPO, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    ranks = [torch.load(dump / f"rank{r}.pt", weights_only=False) for r in (0, 1)]
+    assert all(r["world_size"] == 2 for r in ranks)
+    # different worlds: the privileged observations (friction, masses, positions) of the two ranks differ ...
+    assert not torch.allclose(ranks[0]["critic_obs"], ranks[1]["critic_obs"])
+    # ... yet after two PPO updates on them the networks, normalisers and optimiser agree exactly
+    for key in ("actor_state_dict", "critic_state_dict", "optimizer_state_dict"):
+        a, b = ranks[0]["alg"][key], ranks[1]["alg"][key]
+        flat = lambda d: [v for v in torch.utils._pytree.tree_leaves(d) if isinstance(v, torch.Tensor)]  # noqa: E731
+        assert len(flat(a)) > 0 and all(torch.equal(x, y) for x, y in zip(flat(a), flat(b), strict=True)), key
+    run = tmp_path / "logs" / "walk" / "d"
+    assert sorted(p.name for p in run.glob("model_*.pt")) == ["model_0.pt", "model_1.pt"]
+    assert len(list(run.glob("events.out.tfevents.*"))) == 1  # one writer: rank 0's
+    assert sum(line.startswith("it ") for line in proc.stdout.splitlines()) == 2  # rank 0's summary lines only
