@@ -5,7 +5,7 @@
 # Hopper card (H100, H200: sm_90) serve the next; a stale or foreign entry is just recompiled. scripts/warp_aot.py
 # builds such a cache without a GPU: WARP_CACHE_PATH=DIR bash scripts/warp_cache.sh pack OUTDIR packs it.
 #   bash scripts/warp_cache.sh pack OUTDIR      # on the GPU machine after a run: OUTDIR/warp_cache.tgz.NN, 15 MB parts
-#   bash scripts/warp_cache.sh collect DIR      # on the GPU machine, per call: stash the parts that came in DIR
+#   bash scripts/warp_cache.sh collect DIR      # on the GPU machine, per call: stash the parts (warp_cache*.tgz.NN) in DIR
 #   bash scripts/warp_cache.sh unpack           # once all parts are stashed: restore the cache
 set -euo pipefail
 cache="${WARP_CACHE_PATH:-$HOME/.cache/warp}"  # Warp's default place (it honours the same variable)
@@ -18,12 +18,14 @@ pack)
     du -ch "$out"/warp_cache.tgz.* | tail -1 ;;
 collect)
     mkdir -p "$stash"
-    cp "${2:?collect needs DIR}"/warp_cache.tgz.* "$stash/" 2>/dev/null || true
+    cp "${2:?collect needs DIR}"/warp_cache*.tgz.* "$stash/" 2>/dev/null || true
     echo "warp cache: $(ls "$stash" | wc -l) parts stashed" ;;
-unpack)
+unpack)  # every archive stashed (warp_cache.tgz.NN, warp_cache_gpu.tgz.NN, ...: parts of one archive share a name)
     mkdir -p "$cache"
-    if compgen -G "$stash/warp_cache.tgz.*" > /dev/null; then
-        cat "$stash"/warp_cache.tgz.* | tar xzf - -C "$cache"
+    if compgen -G "$stash/warp_cache*.tgz.*" > /dev/null; then
+        for archive in $(ls "$stash" | sed 's/\.[0-9]*$//' | sort -u); do
+            cat "$stash/$archive".* | tar xzf - -C "$cache"
+        done
         echo "warp cache: restored $(find "$cache" -name '*.meta' | wc -l) modules into $cache"
     else
         echo "warp cache: no parts stashed; kernels compile on first use"

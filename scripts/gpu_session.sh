@@ -1,0 +1,49 @@
+#!/usr/bin/env bash
+# One GPU call that does a lease's planned work after the bundle is installed: restore the carried kernel cache,
+# name the card, take the measurements given, train the climbing and walking runs side by side for the minutes
+# left, and pack everything into at most 8 files under OUTDIR (the GPU tool's limit):
+#   bash scripts/gpu_session.sh OUTDIR TRAIN_MINUTES [MEASUREMENT_STEP ...]
+# e.g. bash scripts/gpu_session.sh $OUT 6.5 boxes     (steps as in scripts/gpu_measurements.sh; none: train only)
+# Runs: logs/climb/$CLIMB_RUN and logs/walk/$WALK_RUN, resumed when their checkpoints came with the call (unpack
+# the .tgz files of the last chunk into logs/ first). Extra train.py options: $CLIMB_SET and $WALK_SET (--set
+# items). Files written: measurements.tgz, climb_RUN.tgz, walk_RUN.tgz, train_*.log, session.log, warp_cache_gpu.tgz.NN (what it compiled).
+set -u
+out="${1:?usage: gpu_session.sh OUTDIR TRAIN_MINUTES [STEP ...]}" minutes="${2:?TRAIN_MINUTES}"
+shift 2
+mkdir -p "$out"
+exec > >(tee -a "$out/session.log") 2>&1
+export PYTHONUNBUFFERED=1
+if compgen -G ".devbundle/wcache/warp_cache.tgz.*" > /dev/null; then
+    bash scripts/warp_cache.sh collect .devbundle/wcache && bash scripts/warp_cache.sh unpack
+fi
+touch /tmp/gpu_session.mark
+nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
+python -c "import warp as wp; wp.init(); d = wp.get_device('cuda:0'); \
+print('warp loads', d.get_cuda_output_format(), 'for sm', d.get_cuda_compile_arch())" 2>&1 | tail -1
+compiled() { find "${WARP_CACHE_PATH:-$HOME/.cache/warp}" -newer /tmp/gpu_session.mark \( -name '*.cubin' -o -name '*.ptx' \) | wc -l; }
+if [ $# -gt 0 ]; then
+    bash scripts/gpu_measurements.sh /tmp/gpu_session_m "$@"
+    tar czf "$out/measurements.tgz" -C /tmp gpu_session_m
+    echo "measurements done; modules compiled on this machine so far: $(compiled)"
+fi
+s="train.actor.distribution_cfg.init_std=0.5 train.algorithm.entropy_coef=0.001"
+r="env.penalty_ramp_steps=12000 env.penalty_ramp_start=0.1"
+climb="${CLIMB_RUN:-boxes_lowstd_ramp}" walk="${WALK_RUN:-lowstd_ramp}"
+# shellcheck disable=SC2086  # the --set items are words
+bash scripts/train_chunk.sh climb "$climb" "$minutes" "$out" --set $s $r ${CLIMB_SET:-env.terrain_boxes=true} \
+    > /tmp/gpu_session_climb.log 2>&1 &
+pids=($!)
+# shellcheck disable=SC2086
+bash scripts/train_chunk.sh walk "$walk" "$minutes" "$out" --set $s $r ${WALK_SET:-} > /tmp/gpu_session_walk.log 2>&1 &
+pids+=($!)
+wait "${pids[@]}"  # not a bare wait: that would also wait for the tee of this script's own output
+tail -n 3 /tmp/gpu_session_climb.log /tmp/gpu_session_walk.log
+echo "modules compiled on this machine: $(compiled)"
+# what this machine compiled (the carried cache lacked it), for the next fresh one: add the file to .devbundle/wcache/
+cache="${WARP_CACHE_PATH:-$HOME/.cache/warp}"
+new=$(cd "$cache" && find . -mindepth 2 -maxdepth 2 -type d -newer /tmp/gpu_session.mark)
+if [ -n "$new" ]; then
+    # shellcheck disable=SC2086
+    (cd "$cache" && tar czf - $new) | split -b 15M -d -a 2 - "$out/warp_cache_gpu.tgz."
+fi
+ls -la "$out"
