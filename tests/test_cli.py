@@ -189,6 +189,17 @@ def test_evaluation_uses_the_specified_walls_whatever_the_training_terrain():
     assert trained_on.terrain_boxes  # the training config itself is left as it was
 
 
+def _tensors(tree) -> list[torch.Tensor]:
+    """The tensors of a nested state dict, in a fixed order."""
+    if isinstance(tree, torch.Tensor):
+        return [tree]
+    if isinstance(tree, dict):
+        return [t for k in sorted(tree, key=str) for t in _tensors(tree[k])]
+    if isinstance(tree, (list, tuple)):
+        return [t for v in tree for t in _tensors(v)]
+    return []
+
+
 def test_torchrun_ranks_train_their_own_worlds_in_step_and_only_rank_0_writes(tmp_path):
     """The multi-GPU path of issue 9, on two CPU processes (gloo in place of NCCL): each rank steps its own worlds
     (another seed), rsl-rl keeps the ranks' networks and normalisers identical, and only rank 0 logs and saves."""
@@ -206,9 +217,8 @@ def test_torchrun_ranks_train_their_own_worlds_in_step_and_only_rank_0_writes(tm
     assert not torch.allclose(ranks[0]["critic_obs"], ranks[1]["critic_obs"])
     # ... yet after two PPO updates on them the networks, normalisers and optimiser agree exactly
     for key in ("actor_state_dict", "critic_state_dict", "optimizer_state_dict"):
-        a, b = ranks[0]["alg"][key], ranks[1]["alg"][key]
-        flat = lambda d: [v for v in torch.utils._pytree.tree_leaves(d) if isinstance(v, torch.Tensor)]  # noqa: E731
-        assert len(flat(a)) > 0 and all(torch.equal(x, y) for x, y in zip(flat(a), flat(b), strict=True)), key
+        a, b = _tensors(ranks[0]["alg"][key]), _tensors(ranks[1]["alg"][key])
+        assert len(a) > 0 and all(torch.equal(x, y) for x, y in zip(a, b, strict=True)), key
     run = tmp_path / "logs" / "walk" / "d"
     assert sorted(p.name for p in run.glob("model_*.pt")) == ["model_0.pt", "model_1.pt"]
     assert len(list(run.glob("events.out.tfevents.*"))) == 1  # one writer: rank 0's
