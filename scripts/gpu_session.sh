@@ -6,14 +6,15 @@
 # e.g. bash scripts/gpu_session.sh $OUT 6.5 boxes     (steps as in scripts/gpu_measurements.sh; none: train only)
 # Runs: logs/climb/$CLIMB_RUN and logs/walk/$WALK_RUN, resumed when their checkpoints came with the call (unpack
 # the .tgz files of the last chunk into logs/ first). Extra train.py options: $CLIMB_SET and $WALK_SET (--set
-# items). Files written: measurements.tgz, climb_RUN.tgz, walk_RUN.tgz, train_*.log, session.log, warp_cache_gpu.tgz.NN (what it compiled).
+# items). Files written: measurements.tgz, climb_RUN.tgz, walk_RUN.tgz, train_*.log, session.log and
+# warp_cache_gpu.tgz.NN (the modules this machine compiled).
 set -u
 out="${1:?usage: gpu_session.sh OUTDIR TRAIN_MINUTES [STEP ...]}" minutes="${2:?TRAIN_MINUTES}"
 shift 2
 mkdir -p "$out"
 exec > >(tee -a "$out/session.log") 2>&1
 export PYTHONUNBUFFERED=1
-if compgen -G ".devbundle/wcache/warp_cache.tgz.*" > /dev/null; then
+if compgen -G ".devbundle/wcache/warp_cache*.tgz.*" > /dev/null; then
     bash scripts/warp_cache.sh collect .devbundle/wcache && bash scripts/warp_cache.sh unpack
 fi
 touch /tmp/gpu_session.mark

@@ -7,7 +7,8 @@ the CPU at a tiny size (that creates every module and kernel overload the GPU ru
 loaded module for the GPU's architecture into the cache, and carry the cache over (scripts/warp_cache.sh). A module
 that the GPU path creates differently (or only there) is simply compiled there as before.
 
-    python scripts/warp_aot.py [--arch 90] [--out DIR]   # then: bash scripts/warp_cache.sh pack DIR_FOR_PARTS
+    python scripts/warp_aot.py --out DIR [--arch 90] [--ptx-arch 75]
+    WARP_CACHE_PATH=DIR bash scripts/warp_cache.sh pack .devbundle/wcache     # the parts to carry to the GPU
 """
 
 from __future__ import annotations
