@@ -31,6 +31,11 @@ WORKLOADS = [
     ["--worlds", "2", "--steps", "2", "--repeats", "1", "--warmup", "1", "--terrain", "flat", "climb_grid",
      "--sim", "use_mujoco_contacts=false"],
     ["--scenario", "train", "--task", "climb", "walk", "--worlds", "2", "--iterations", "1"],
+    # the climbing chunks on boxes, and the paper's locked-waist ablation (another MuJoCo model: 12 joints)
+    ["--scenario", "train", "--task", "climb", "--worlds", "2", "--iterations", "1", "--env", "terrain_boxes=true"],
+    ["--scenario", "train", "--task", "climb", "--worlds", "2", "--iterations", "1", "--env", "waist=false",
+     "terrain_boxes=true"],
+    ["--worlds", "2", "--steps", "2", "--repeats", "1", "--warmup", "1", "--terrain", "climb_eval"],  # play.py's cells
 ]
 
 
