@@ -2,9 +2,9 @@
 # The GPU measurements behind docs/performance.md and docs/terrain.md, in one command:
 #   bash scripts/gpu_measurements.sh OUTDIR [STEP ...]     (OUTDIR defaults to $OUT, else ./measurements)
 # STEPs (default: all, in this order): stand terrain env train; also boxes (flat vs per-world boxes only); also
-# variants (the climbing and walking env step at 4096 worlds under the settings that the profile says may pay: contact gap, solver iterations, the climbing
-# grid as per-world boxes); also mjlab (mjlab's Go1 flat task beside ours: needs
-# mjlab installed in its own prefix $MJLAB_PREFIX, default /tmp/site_mjlab; $MJLAB_DEPS, default /tmp/site, is the
+# variants (the climbing and walking env step at 4096 worlds under the settings that the profile says may pay:
+# contact gap, solver iterations, the climbing grid as per-world boxes); also mjlab (mjlab's Go1 flat task beside
+# ours: needs mjlab installed in its own prefix $MJLAB_PREFIX, default /tmp/site_mjlab; $MJLAB_DEPS, default /tmp/site, is the
 # main prefix whose other packages it may use). Each writes a JSON file and appends its table to
 # OUTDIR/measurements.log; a failing step does not stop the others. All of them take about 8 minutes on one H100
 # with a cold Warp kernel cache; on machines that may be taken back mid-run, run them as separate commands.
