@@ -131,8 +131,7 @@ def _climb_boxes_world(num_worlds: int, device, sim):
 
     t = read_cell_table(paths.TERRAINS["climb_grid"])
     cells = t.cell(0, 0) + np.arange(num_worlds) % t.num_columns  # level-major: level 0 is the first row
-    return World(num_worlds, device, sim=sim, cell_boxes=cell_box_table(t)[cells], origins=t.origins[cells],
-                 folds=t.params["spawn_fold"][cells], stances=t.params["spawn_foot_x"][cells])
+    return World(num_worlds, device, sim=sim, cell_boxes=cell_box_table(t)[cells], **t.spawn(cells))
 
 
 def contacts_per_world(world) -> float:
@@ -213,8 +212,7 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
     t = env.table
     boxes = None if not cfg.terrain_boxes else cell_box_table(t, cfg.terrain_box_tile)[cells]
     raw = World(num_worlds, str(dev), waist=cfg.waist, sim=env.world.sim,
-                terrain=None if cfg.terrain_boxes else resolve_terrain(cfg), cell_boxes=boxes,
-                origins=t.origins[cells], folds=t.params["spawn_fold"][cells], stances=t.params["spawn_foot_x"][cells])
+                terrain=None if cfg.terrain_boxes else resolve_terrain(cfg), cell_boxes=boxes, **t.spawn(cells))
     raw.capture()
     per_raw = time_steps(raw.step, dev, steps, repeats, warmup)
     profile = None

@@ -211,14 +211,12 @@ class KleiynEnv(VecEnv):
         rng = np.random.default_rng(cfg.seed)
         level0 = min(max(cfg.curriculum.start_level, 0), t.num_levels - 1)
         cells = level0 * t.num_columns + rng.integers(0, t.num_columns, n)
-        folds = t.params["spawn_fold"]
-        if not cfg.waist and np.any(folds != 0):  # any cell: the curriculum may send a world there later
+        if not cfg.waist and np.any(t.params["spawn_fold"] != 0):  # any cell: the curriculum may send a world there later
             raise ValueError("the no-waist robot does not fit this terrain's narrowest chimneys (they need the waist)")
         self._cell_boxes = cell_box_table(t, cfg.terrain_box_tile) if cfg.terrain_boxes else None  # (cells, boxes, 7)
         self.world = World(
             n, device, waist=cfg.waist, sim=cfg.sim, terrain=None if cfg.terrain_boxes else terrain,
-            origins=t.origins[cells], folds=folds[cells], stances=t.params["spawn_foot_x"][cells],
-            cell_boxes=None if self._cell_boxes is None else self._cell_boxes[cells], contact_forces=True,
+            **t.spawn(cells), cell_boxes=None if self._cell_boxes is None else self._cell_boxes[cells], contact_forces=True,
             actuator_torques=False,  # the env drives the joints itself (_setup_actuators) and knows their torques
         )
         w = self.world
@@ -294,7 +292,7 @@ class KleiynEnv(VecEnv):
         self.c_cell_origin = wp.array(t.origins.astype(np.float32), dtype=wp.vec3)
         walls = t.params.get("width", np.full(t.num_cells, -2.0)) / 2.0
         self.c_cell_wall_half = arr(walls)
-        spawn = self.world.spawn_joint_q(t.origins, t.params["spawn_fold"], t.params["spawn_foot_x"])
+        spawn = self.world.spawn_joint_q(**t.spawn(np.arange(t.num_cells)))
         self.c_cell_spawn_q = wp.array(spawn.astype(np.float32), dtype=float)
         self.c_body_com = self.world.model.body_com
         if self._cell_boxes is not None:

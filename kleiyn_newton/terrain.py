@@ -247,6 +247,11 @@ class TerrainGrid:
     def cell(self, level: int, column: int) -> int:
         return int(np.flatnonzero((self.level == level) & (self.column == column))[0])
 
+    def spawn(self, cells: np.ndarray) -> dict[str, np.ndarray]:
+        """World's spawn arguments for robots starting in ``cells``: waist origin, waist fold, foot stance."""
+        return {"origins": self.origins[cells], "folds": self.params["spawn_fold"][cells],
+                "stances": self.params["spawn_foot_x"][cells]}
+
 
 @dataclass(frozen=True)
 class ClimbGridConfig:
