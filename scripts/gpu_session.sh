@@ -7,10 +7,13 @@
 # Runs: logs/climb/$CLIMB_RUN and logs/walk/$WALK_RUN, resumed when their checkpoints came with the call (unpack
 # the .tgz files of the last chunk into logs/ first). Extra train.py options: $CLIMB_SET and $WALK_SET (--set
 # items). Files written: measurements.tgz, climb_RUN.tgz, walk_RUN.tgz, train_*.log, session.log and
-# warp_cache_gpu.tgz.NN (the modules this machine compiled).
+# warp_cache_gpu.tgz.NN (the modules this machine compiled). The whole script keeps within $SESSION_S seconds
+# (default 540: a GPU call's 600 less the bundle's install): measurements are cut off past half of it, and the
+# training minutes shrink to what is left, so that the runs still pack their checkpoints.
 set -u
 out="${1:?usage: gpu_session.sh OUTDIR TRAIN_MINUTES [STEP ...]}" minutes="${2:?TRAIN_MINUTES}"
 shift 2
+session_s="${SESSION_S:-540}"
 mkdir -p "$out"
 exec > >(tee -a "$out/session.log") 2>&1
 export PYTHONUNBUFFERED=1
@@ -23,10 +26,13 @@ python -c "import warp as wp; wp.init(); d = wp.get_device('cuda:0'); \
 print('warp loads', d.get_cuda_output_format(), 'for sm', d.get_cuda_compile_arch())" 2>&1 | tail -1
 compiled() { find "${WARP_CACHE_PATH:-$HOME/.cache/warp}" -newer /tmp/gpu_session.mark \( -name '*.cubin' -o -name '*.ptx' \) | wc -l; }
 if [ $# -gt 0 ]; then
-    bash scripts/gpu_measurements.sh /tmp/gpu_session_m "$@"
+    timeout $((session_s / 2 - SECONDS)) bash scripts/gpu_measurements.sh /tmp/gpu_session_m "$@"
     tar czf "$out/measurements.tgz" -C /tmp gpu_session_m
     echo "measurements done; modules compiled on this machine so far: $(compiled)"
 fi
+# 60 s for the iteration past the limit and the packing
+minutes=$(python -c "print(round(min($minutes, ($session_s - $SECONDS - 60) / 60), 2))")
+echo "training for $minutes minutes"
 s="train.actor.distribution_cfg.init_std=0.5 train.algorithm.entropy_coef=0.001"
 r="env.penalty_ramp_steps=12000 env.penalty_ramp_start=0.1"
 climb="${CLIMB_RUN:-boxes_lowstd_ramp}" walk="${WALK_RUN:-lowstd_ramp}"
