@@ -178,3 +178,57 @@ def test_device_choice():
         resolve_device("tpu:3")
     with pytest.raises(ValueError, match="num_worlds"):
         World(0, "cpu")
+
+
+@pytest.mark.parametrize("collision", ["meshes", "boxes"])
+def test_feet_pressed_on_the_walls_hold_the_robot_up_and_feet_short_of_them_do_not(collision):
+    """Chimney climbing rests on this: the PD-held legs pushing outward on 0.90 m walls (r = 0) hold the
+    robot's 18 kg by friction, high above the floor; the same pose with the feet short of the walls falls. The
+    evaluation terrain's 0.90 m cell: 3 cm roughness on the meshes, and on the boxes' 0.5 m tiles. World 0
+    aims its feet 0.10 m beyond the walls (the PD law turns that into the normal force), world 1 keeps them 0.03 m
+    away. Both start at rest, level, the waist 1.5 m above the floor."""
+    import newton
+
+    from kleiyn_newton import paths
+    from kleiyn_newton.assets.terrain import read_cell_table
+    from kleiyn_newton.env import cell_box_table
+
+    t = read_cell_table(paths.TERRAINS["climb_eval"])
+    p = t.params
+    cell = int(np.flatnonzero(np.abs(p["width"] - 0.90) < 1e-6)[0])
+    origins = np.tile(t.origins[cell], (2, 1))
+    z0 = origins[0, 2] + 1.5 - robot.STANDING_HEIGHT
+    origins[:, 2] = z0
+    kw = {"terrain": paths.TERRAINS["climb_eval"]} if collision == "meshes" else {
+        "cell_boxes": cell_box_table(t, tile=0.5)[[cell, cell]]}
+    world = World(2, "cpu", origins=origins, **kw)
+    idx = world.index
+    reach = p["width"][cell] / 2 - robot.FOOT_RADIUS - robot.HIP_X  # hip to wall along x, less the foot's radius
+    drop = 0.22  # hip above the foot
+    q = world.model.joint_q.numpy().reshape(2, -1)
+    q[:, 3:7] = (0.0, 0.0, 0.0, 1.0)
+    target = q.copy()
+    for w, (start, aim) in enumerate(((0.0, 0.10), (-0.03, -0.03))):
+        for leg in robot.LEGS:
+            sx = robot.LEG_SIGNS[leg][0]
+            for arr, beyond in ((q, start), (target, aim)):
+                hip, knee = robot.leg_ik(-(reach + beyond), drop)
+                arr[w, 7 + idx.joint(f"{leg}_collar")] = 0.0
+                arr[w, 7 + idx.joint(f"{leg}_hip")] = sx * hip
+                arr[w, 7 + idx.joint(f"{leg}_knee")] = sx * knee
+        q[w, 7 + idx.joint("waist")] = target[w, 7 + idx.joint("waist")] = 0.0
+    world.state_0.joint_q.assign(q.ravel())
+    world.state_0.joint_qd.zero_()
+    newton.eval_fk(world.model, world.state_0.joint_q, world.state_0.joint_qd, world.state_0)
+    world.control.joint_target_q.assign(target.ravel())
+    steps = round(3.0 / world.sim.control_dt)
+    z = []
+    for _ in range(steps):
+        world.step()
+        z.append(world.joint_q()[:, 2].copy())
+    z = np.array(z) - t.origins[cell, 2] + robot.STANDING_HEIGHT  # waist height above the floor
+    settled = z[round(0.5 / world.sim.control_dt):, 0]
+    assert settled.min() > 1.45 and np.ptp(settled) < 0.01  # braced: no sliding after the first half second
+    up = quat_rotate(world.joint_q()[0, 3:7], [0.0, 0.0, 1.0])
+    assert up[2] > 0.98  # and level
+    assert z[-1, 1] < 0.6  # not braced: down on the floor
