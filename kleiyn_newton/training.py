@@ -59,7 +59,10 @@ def default_train_cfg(task: str) -> dict:
             "hidden_dims": [512, 256, 128],
             "activation": "elu",
             "obs_normalization": True,
-            "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 1.0, "std_type": "scalar"},
+            # std_range: rsl-rl's own default, spelled out so that a floor can be set (--set
+            # train.actor.distribution_cfg.std_range=[0.2,1e6]): a floor keeps the policy exploring.
+            "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 1.0, "std_type": "scalar",
+                                 "std_range": [1e-6, 1e6]},
         },
         "critic": {
             "class_name": "MLPModel",
@@ -188,9 +191,21 @@ def load_config(run_dir: Path) -> tuple[EnvConfig, dict]:
         raise UserError(f"no {CONFIG_FILE} in {run_dir}: not a kleiyn-newton run directory")
     try:
         data = json.loads(path.read_text())
-        return env_config_from_dict(data["env"]), data["train"]
+        env_cfg = env_config_from_dict(data["env"])
+        # Keys added to the defaults since the run was made get their defaults (which equal what it ran with).
+        return env_cfg, _with_missing_keys(data["train"], default_train_cfg(env_cfg.task))
     except (json.JSONDecodeError, KeyError, TypeError) as exc:
         raise UserError(f"cannot read {path}: {exc}") from exc
+
+
+def _with_missing_keys(cfg: dict, defaults: dict) -> dict:
+    out = dict(cfg)
+    for key, value in defaults.items():
+        if key not in out:
+            out[key] = value
+        elif isinstance(value, dict) and isinstance(out[key], dict):
+            out[key] = _with_missing_keys(out[key], value)
+    return out
 
 
 def atomic_write_text(path: Path, text: str) -> None:

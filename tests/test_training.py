@@ -38,6 +38,35 @@ def test_config_round_trips_through_json(task, tmp_path):
     assert dataclasses.asdict(back) == dataclasses.asdict(env)
 
 
+def test_an_action_noise_floor_reaches_the_policy_and_older_runs_load_with_the_new_keys(tmp_path):
+    """std_range clamps rsl-rl's noise from below however far its parameter shrinks; a run saved before the key
+    existed loads with rsl-rl's own default range (what it trained with), so that --resume can set a floor."""
+    import json
+
+    import torch
+    from rsl_rl.models import MLPModel
+
+    env, train = make_config("climb"), tr.default_train_cfg("climb")
+    tr.apply_overrides(env, train, ["train.actor.distribution_cfg.std_range=[0.2,1e6]"])
+    cfg = {k: v for k, v in train["actor"].items() if k != "class_name"}
+    obs = {"policy": torch.zeros(3, 4)}
+    actor = MLPModel(obs, {"actor": ["policy"]}, "actor", 2, **cfg)
+    with torch.no_grad():
+        actor.distribution.std_param.fill_(0.01)
+    actor(obs, stochastic_output=True)
+    assert torch.allclose(actor.distribution.std, torch.full((3, 2), 0.2))
+
+    tr.save_config(tmp_path, env, tr.default_train_cfg("climb"))
+    path = tmp_path / tr.CONFIG_FILE
+    data = json.loads(path.read_text())
+    del data["train"]["actor"]["distribution_cfg"]["std_range"]
+    data["train"]["algorithm"]["entropy_coef"] = 0.001  # the run's own values stay
+    path.write_text(json.dumps(data))
+    _, back = tr.load_config(tmp_path)
+    assert back["actor"]["distribution_cfg"]["std_range"] == [1e-6, 1e6]
+    assert back["algorithm"]["entropy_coef"] == 0.001
+
+
 def test_find_checkpoint_picks_the_latest(tmp_path):
     for it in (0, 5, 12, 100):
         (tmp_path / f"model_{it}.pt").write_bytes(b"")
