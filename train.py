@@ -133,7 +133,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"training {iterations} iterations into {run_dir} (TensorBoard: tensorboard --logdir {run_dir})",
           flush=True)
     try:
-        runner.learn(num_learning_iterations=iterations, init_at_random_ep_len=resume_ckpt is None)
+        # Random episode lengths on resume too: the rebuilt env starts every world at once, and worlds in step
+        # would finish their episodes together (no episode statistics for 20 s, then only the falls).
+        runner.learn(num_learning_iterations=iterations, init_at_random_ep_len=True)
     except (KeyboardInterrupt, tr.TimeLimitReached) as stop:
         if rank == 0:
             path = run_dir / f"model_{runner.current_learning_iteration}.pt"

@@ -73,6 +73,9 @@ CRITIC_DIM = sum(size for _, size in CRITIC_BLOCKS)  # 58
 assert CRITIC_DIM == 58 and sum(size for _, size in POLICY_BLOCKS) == 32
 
 TASK_TERMS = {"climb": kw.CLIMB_TERMS, "walk": kw.WALK_TERMS}
+# Key of the per-step log that counts the worlds behind its episode means (the runner drops means of steps with
+# none, which would otherwise read as zeros: e.g. the first 20 s after a resume, when every world starts anew).
+EPISODES_LOGGED = "episodes_logged"
 CACHE_DIR = Path(os.environ.get("KLEIYN_CACHE", Path.home() / ".cache" / "kleiyn-newton"))
 
 
@@ -529,10 +532,11 @@ class KleiynEnv(VecEnv):
 
     def _log(self) -> dict[str, torch.Tensor]:
         """Means over the last finished episode of every world that has finished one (device tensors; rsl-rl turns
-        them into numbers once per iteration)."""
+        them into numbers once per iteration), and under EPISODES_LOGGED how many worlds that is."""
         has = self._t_has_episode
         means = (self._t_last_episode * has[:, None]).sum(0) / has.sum().clamp(min=1.0)
         log = dict(zip(self._log_names, means.unbind()))
+        log[EPISODES_LOGGED] = has.sum()  # 0 until a world finishes an episode: the means above are then no data
         log["Curriculum/level"] = self._t_level.float().mean()
         if self._ramp_term is not None:  # the factor applied at this step
             k = self._ramp_term

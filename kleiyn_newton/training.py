@@ -273,6 +273,22 @@ def check_compatible(data: dict, env, path: Path) -> None:
             )
 
 
+def drop_empty_episode_means(step_logs: list[dict]) -> None:
+    """In place, once per iteration: remove the episode means of the steps at which no world had yet finished an
+    episode (the env's EPISODES_LOGGED count is 0), and the count itself, so that rsl-rl averages real episodes
+    only (one host read for the iteration's counts)."""
+    from kleiyn_newton.env import EPISODES_LOGGED  # noqa: PLC0415
+
+    counted = [(e, e.pop(EPISODES_LOGGED)) for e in step_logs if EPISODES_LOGGED in e]
+    if not counted:
+        return
+    empty = (torch.stack([torch.as_tensor(c) for _, c in counted]) == 0).tolist()
+    for (e, _), none in zip(counted, empty):
+        if none:
+            for key in [k for k in e if k.startswith(("Episode/", "Episode_Reward/"))]:
+                del e[key]
+
+
 class TimeLimitReached(Exception):
     """Raised after the iteration that passes the runner's deadline (train.py --time-limit)."""
 
@@ -333,6 +349,7 @@ class Runner(OnPolicyRunner):
         runner = self
 
         def log(**kw):
+            drop_empty_episode_means(logger.ep_extras)
             summary = runner._summary(kw)
             if runner.verbose:
                 original(**kw)

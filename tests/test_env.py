@@ -14,7 +14,7 @@ import warp as wp
 from kleiyn_newton import robot
 from kleiyn_newton import terrain as T
 from kleiyn_newton.assets.terrain import read_cell_table, write_terrain_usd
-from kleiyn_newton.env import CRITIC_LAYOUT, KleiynEnv, cell_box_table, policy_layout
+from kleiyn_newton.env import CRITIC_LAYOUT, EPISODES_LOGGED, KleiynEnv, cell_box_table, policy_layout
 from kleiyn_newton.kernels import control as kc
 from kleiyn_newton.kernels import rewards as kw
 from kleiyn_newton.kernels.rewards import CONTACT_BODIES, PENALIZED
@@ -574,6 +574,7 @@ def test_rollout_random_actions(task, climb_env, walk_env):
         finished += int(done.sum())
     log = extras["log"]
     assert finished >= N // 2
+    assert int(log[EPISODES_LOGGED]) >= N // 2  # the worlds behind the episode means: those that finished one
     assert all(f"Episode_Reward/{t}" in log for t in env.terms)
     assert {"Episode/success", "Episode/length_s", "Curriculum/level"} <= set(log)
     assert all(torch.isfinite(v) for v in log.values())

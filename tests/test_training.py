@@ -67,6 +67,26 @@ def test_an_action_noise_floor_reaches_the_policy_and_older_runs_load_with_the_n
     assert back["algorithm"]["entropy_coef"] == 0.001
 
 
+def test_episode_means_of_steps_with_no_finished_episode_are_dropped():
+    """rsl-rl averages each key over the iteration's steps: steps whose means cover no episode must not count as
+    zeros (the curves showed a drop to 0 m after every resume)."""
+    import torch
+
+    from kleiyn_newton.env import EPISODES_LOGGED
+
+    def step(n, height):
+        return {EPISODES_LOGGED: torch.tensor(float(n)), "Episode/max_height": torch.tensor(height),
+                "Episode_Reward/base_height": torch.tensor(-height), "Curriculum/level": torch.tensor(2.0)}
+
+    logs = [step(0, 0.0), step(0, 0.0), step(3, 0.6), step(5, 0.8)]
+    tr.drop_empty_episode_means(logs)
+    heights = [float(e["Episode/max_height"]) for e in logs if "Episode/max_height" in e]
+    assert heights == pytest.approx([0.6, 0.8])
+    assert sum("Episode_Reward/base_height" in e for e in logs) == 2
+    assert all(float(e["Curriculum/level"]) == 2.0 for e in logs)  # not an episode mean: kept at every step
+    assert not any(EPISODES_LOGGED in e for e in logs)
+
+
 def test_find_checkpoint_picks_the_latest(tmp_path):
     for it in (0, 5, 12, 100):
         (tmp_path / f"model_{it}.pt").write_bytes(b"")
