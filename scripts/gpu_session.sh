@@ -33,7 +33,9 @@ fi
 # 60 s for the iteration past the limit and the packing
 minutes=$(python -c "print(round(min($minutes, ($session_s - $SECONDS - 60) / 60), 2))")
 echo "training for $minutes minutes"
+# bounded action noise with a floor (GPU chunk 2: without one it shrank to 0.036 and exploration stopped)
 s="train.actor.distribution_cfg.init_std=0.5 train.algorithm.entropy_coef=0.001"
+s="$s train.actor.distribution_cfg.std_range=(0.25,1e6)"
 r="env.penalty_ramp_steps=12000 env.penalty_ramp_start=0.1"
 climb="${CLIMB_RUN:-boxes_lowstd_ramp}" walk="${WALK_RUN:-lowstd_ramp}"
 # shellcheck disable=SC2086  # the --set items are words
