@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The GPU measurements behind docs/performance.md and docs/terrain.md, in one command:
 #   bash scripts/gpu_measurements.sh OUTDIR [STEP ...]     (OUTDIR defaults to $OUT, else ./measurements)
-# STEPs (default: all, in this order): stand terrain env train; also boxes (flat vs per-world boxes only); also
+# STEPs (default: all, in this order): stand terrain env train; also boxes (flat vs per-world boxes only) and
+# boxes_env (the climbing env and PPO on smooth and tiled boxes); also
 # variants (the climbing and walking env step at 4096 worlds under the settings that the profile says may pay:
 # contact gap, solver iterations, the climbing grid as per-world boxes); also mjlab (mjlab's Go1 flat task beside
 # ours: needs mjlab installed in its own prefix $MJLAB_PREFIX, default /tmp/site_mjlab; $MJLAB_DEPS, default /tmp/site, is the
@@ -30,6 +31,14 @@ for step in $steps; do
             --json "$out/terrain_newton_sap.json" ;;
     boxes)  # issue 3's comparison for the per-world boxes alone: flat ground vs the level-0 cells as boxes, one run
         run $b --worlds 4096 --terrain flat climb_boxes --json "$out/stand_boxes.json" ;;
+    boxes_env)  # whether the boxes can become the climbing terrain: the env step on smooth and tiled (rough) boxes
+        # at 4096 worlds, and PPO on the tiled ones (what training would run on)
+        v="python -m kleiyn_newton.bench --steps 30 --repeats 2 --warmup 5"
+        run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true --json "$out/env_boxes.json"
+        run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true terrain_box_tile=0.5 \
+            --json "$out/env_boxes_tiled.json"
+        run python -m kleiyn_newton.bench --scenario train --task climb --worlds 4096 --iterations 5 \
+            --env terrain_boxes=true terrain_box_tile=0.5 --json "$out/train_boxes_tiled.json" ;;
     env)  # the full environment step next to raw physics of the same scene
         run $b --scenario env --task climb walk --worlds 4096 16384 --profile 5 --json "$out/env.json" ;;
     train)  # PPO iterations of train.py
@@ -50,6 +59,6 @@ for step in $steps; do
         run $b --scenario env --task walk --worlds 4096 16384 $m --json "$out/mjlab_env.json"
         run python -m kleiyn_newton.bench --scenario train --task walk --worlds 4096 --iterations 5 $m \
             --json "$out/mjlab_train.json" ;;
-    *) echo "unknown step $step (stand, terrain, boxes, env, train, variants, mjlab)" >&2; exit 2 ;;
+    *) echo "unknown step $step (stand, terrain, boxes, boxes_env, env, train, variants, mjlab)" >&2; exit 2 ;;
     esac
 done
