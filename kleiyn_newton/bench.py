@@ -89,8 +89,9 @@ def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, w
     from kleiyn_newton.world import World  # noqa: PLC0415
 
     t0 = time.perf_counter()
-    if terrain == "climb_boxes":
-        world = _climb_boxes_world(num_worlds, device, sim)
+    if terrain.startswith("climb_boxes"):  # climb_boxes, or climb_boxes:N with N slabs per arc
+        _, _, segments = terrain.partition(":")
+        world = _climb_boxes_world(num_worlds, device, sim, int(segments) if segments else None)
     else:
         path = terrain_path(terrain)
         origins = None
@@ -121,7 +122,7 @@ def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, w
     }
 
 
-def _climb_boxes_world(num_worlds: int, device, sim):
+def _climb_boxes_world(num_worlds: int, device, sim, arc_segments: int | None = None):
     """The CGCL grid's level-0 cells (smooth, r = 0.3 m; the columns in turn) as per-world boxes for MuJoCo's own
     collision, each world holding only its own cell; every robot in its cell's spawn pose (as the env starts)."""
     from kleiyn_newton import paths  # noqa: PLC0415
@@ -131,7 +132,8 @@ def _climb_boxes_world(num_worlds: int, device, sim):
 
     t = read_cell_table(paths.TERRAINS["climb_grid"])
     cells = t.cell(0, 0) + np.arange(num_worlds) % t.num_columns  # level-major: level 0 is the first row
-    return World(num_worlds, device, sim=sim, cell_boxes=cell_box_table(t)[cells], **t.spawn(cells))
+    boxes = cell_box_table(t) if arc_segments is None else cell_box_table(t, arc_segments=arc_segments)
+    return World(num_worlds, device, sim=sim, cell_boxes=boxes[cells], **t.spawn(cells))
 
 
 def contacts_per_world(world) -> float:
@@ -210,7 +212,7 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
     per_physics = time_steps(physics, dev, steps, repeats, warmup)
     cells = env.buf.cell.numpy()
     t = env.table
-    boxes = None if not cfg.terrain_boxes else cell_box_table(t, cfg.terrain_box_tile)[cells]
+    boxes = None if not cfg.terrain_boxes else cell_box_table(t, cfg.terrain_box_tile, cfg.terrain_box_arc_segments)[cells]
     raw = World(num_worlds, str(dev), waist=cfg.waist, sim=env.world.sim,
                 terrain=None if cfg.terrain_boxes else resolve_terrain(cfg), cell_boxes=boxes, **t.spawn(cells))
     raw.capture()
@@ -378,7 +380,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--task", nargs="+", default=["climb", "walk"], help="env scenario: tasks (default: climb walk)")
     p.add_argument("--terrain", nargs="+", default=["flat"],
                    help="stand scenario: flat, climb_grid, climb_eval, walk_grid, climb_grid_merged, climb_boxes "
-                        "(the grid's level-0 cells as per-world boxes, MuJoCo's collision) or a terrain USD path")
+                        "(the grid's level-0 cells as per-world boxes, MuJoCo's collision; climb_boxes:N with N slabs per "
+                        "arc) or a terrain USD path")
     p.add_argument("--profile", type=int, default=0, metavar="STEPS",
                    help="env scenario: also time every kernel over STEPS eager steps and print the top ones")
     p.add_argument("--mjlab", default=None, metavar="PREFIX",
@@ -403,6 +406,10 @@ def main(argv: list[str] | None = None) -> int:
         env_overrides = parse_overrides(args.env, EnvConfig)
     except ValueError as exc:
         p.error(str(exc))
+    for terrain in args.terrain:
+        head, sep, segments = terrain.partition(":")
+        if head == "climb_boxes" and sep and not (segments.isdigit() and int(segments) >= 1):
+            p.error(f"--terrain {terrain}: climb_boxes:N needs a whole number N >= 1 of slabs per arc")
     results = []
     if args.scenario == "train":
         print(f"{'task':6s} {'worlds':>7s} {'samples/s':>12s} {'collect s':>10s} {'update s':>9s} {'collect %':>9s}"

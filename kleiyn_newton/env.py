@@ -33,7 +33,7 @@ from kleiyn_newton.kernels import rewards as kw
 from kleiyn_newton.kernels import state as ks
 from kleiyn_newton.tasks import EnvConfig, make_config
 from kleiyn_newton.terrain import (
-    ChimneyCell, ClimbGridConfig, TerrainGrid, WalkGridConfig, box_poses, cell_boxes, chimney_grid,
+    BOX_ARC_SEGMENTS, ChimneyCell, ClimbGridConfig, TerrainGrid, WalkGridConfig, box_poses, cell_boxes, chimney_grid,
 )
 from kleiyn_newton.world import RobotIndex, World
 
@@ -99,14 +99,16 @@ def resolve_terrain(cfg: EnvConfig) -> Path | None:
     return path
 
 
-def cell_box_table(t: TerrainGrid, tile: float = 0.0) -> np.ndarray:
+def cell_box_table(t: TerrainGrid, tile: float = 0.0, arc_segments: int = BOX_ARC_SEGMENTS) -> np.ndarray:
     """Every cell of a chimney terrain as boxes at its place in the grid (cells x boxes x 7, terrain.BOX_FIELDS). With
     ``tile`` > 0 [m] the wall faces are tiles about that size carrying the cells' roughness, the same tile count in
-    every cell; 0: one smooth box per face."""
+    every cell; 0: one smooth box per face. ``arc_segments`` slabs per arc."""
     if "radius" not in t.params:
         raise ValueError(f"terrain_boxes needs a chimney terrain (climb_grid, climb_eval), not {t.name!r}")
     if tile < 0:
         raise ValueError(f"terrain_box_tile must be >= 0 m, got {tile}")
+    if arc_segments < 1:
+        raise ValueError(f"terrain_box_arc_segments must be >= 1, got {arc_segments}")
     p, n = t.params, t.num_cells
     cells = [
         ChimneyCell(width=float(p["width"][c]), radius=float(p["radius"][c]), length=float(p["length"][c]),
@@ -119,7 +121,8 @@ def cell_box_table(t: TerrainGrid, tile: float = 0.0) -> np.ndarray:
     if tile > 0:
         face = cells[0].height - cells[0].arc_height  # the wall above the arc, the same in every cell
         tiles = (math.ceil(max(c.length for c in cells) / tile), math.ceil(face / tile))
-    return np.stack([cell_boxes(cell, centre=t.origins[c, :2], tiles=tiles) for c, cell in enumerate(cells)])
+    return np.stack([cell_boxes(cell, centre=t.origins[c, :2], segments=arc_segments, tiles=tiles)
+                     for c, cell in enumerate(cells)])
 
 
 def flat_table() -> TerrainGrid:
@@ -216,7 +219,7 @@ class KleiynEnv(VecEnv):
         cells = level0 * t.num_columns + rng.integers(0, t.num_columns, n)
         if not cfg.waist and np.any(t.params["spawn_fold"] != 0):  # any cell: the curriculum may send a world there later
             raise ValueError("the no-waist robot does not fit this terrain's narrowest chimneys (they need the waist)")
-        self._cell_boxes = cell_box_table(t, cfg.terrain_box_tile) if cfg.terrain_boxes else None  # (cells, boxes, 7)
+        self._cell_boxes = cell_box_table(t, cfg.terrain_box_tile, cfg.terrain_box_arc_segments) if cfg.terrain_boxes else None  # (cells, boxes, 7)
         self.world = World(
             n, device, waist=cfg.waist, sim=cfg.sim, terrain=None if cfg.terrain_boxes else terrain,
             **t.spawn(cells), cell_boxes=None if self._cell_boxes is None else self._cell_boxes[cells], contact_forces=True,

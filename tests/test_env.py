@@ -468,17 +468,19 @@ def test_box_terrain_follows_each_world_to_its_new_cell(small_climb_terrain):
 
 def test_box_terrain_tiles_carry_each_cells_roughness(small_climb_terrain):
     """terrain_box_tile: the same tile grid in every cell, flat walls at level 0, bumps within each cell's roughness
-    above it; robots stand on the tiled walls."""
+    above it; robots stand on the tiled walls (here with 6 slabs per arc, terrain_box_arc_segments)."""
     t = read_cell_table(small_climb_terrain)
-    rows = cell_box_table(t, tile=0.5)
+    rows = cell_box_table(t, tile=0.5, arc_segments=6)
     ny, nz = int(np.ceil(t.params["length"].max() / 0.5)), int(np.ceil(3.0 / 0.5))
-    assert rows.shape == (t.num_cells, 2 * (ny * nz + T.BOX_ARC_SEGMENTS), 7)
+    assert rows.shape == (t.num_cells, 2 * (ny * nz + 6), 7)
     for c in range(t.num_cells):
         left = rows[c, : ny * nz]  # the left wall's tiles: inner face at x = origin - w/2 + bump
         bump = left[:, 0] + left[:, 4] - (t.origins[c, 0] - t.params["width"][c] / 2)
         assert np.abs(bump).max() <= t.params["roughness"][c] + 1e-9
         assert (np.ptp(bump) > 0) == (t.params["roughness"][c] > 0)
-    env = KleiynEnv(climb_config(small_climb_terrain, terrain_boxes=True, terrain_box_tile=0.5), "cpu")
+    env = KleiynEnv(climb_config(small_climb_terrain, terrain_boxes=True, terrain_box_tile=0.5,
+                                 terrain_box_arc_segments=6), "cpu")
+    assert len(env.world.cell_box_shapes) == rows.shape[1]
     assert env.load_state_dict({"global_step": 0, "level": torch.tensor([2, 2, 1, 0])})  # rough levels too
     for _ in range(25):
         env.step(torch.zeros(N, env.num_actions))
@@ -487,6 +489,8 @@ def test_box_terrain_tiles_carry_each_cells_roughness(small_climb_terrain):
     assert np.all(np.abs(root[:, 0] - t.origins[cells, 0]) < 0.05) and np.all(root[:, 2] > 0.3)
     with pytest.raises(ValueError, match="terrain_box_tile"):
         cell_box_table(t, tile=-1.0)
+    with pytest.raises(ValueError, match="terrain_box_arc_segments"):
+        cell_box_table(t, arc_segments=0)
 
 
 def test_schedule_and_fixed_curriculum(small_climb_terrain):

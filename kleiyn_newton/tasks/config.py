@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from kleiyn_newton import robot
+from kleiyn_newton.terrain import BOX_ARC_SEGMENTS
 from kleiyn_newton.world import SimConfig
 
 
@@ -76,9 +77,11 @@ class EnvConfig:
     # A chimney terrain's cells as per-world boxes (terrain.cell_boxes; MuJoCo's own collision) instead of its meshes:
     # each world holds its own cell, moved and resized when the world changes cell. terrain_box_tile > 0 [m] splits
     # the wall faces into tiles of about that size that carry the roughness (piecewise constant; the arcs stay
-    # smooth); 0 leaves the roughness out.
+    # smooth); 0 leaves the roughness out. terrain_box_arc_segments: slabs per arc (fewer: fewer collision pairs and
+    # contacts, a coarser arc; 12 chords stay within 2.1 mm of the r = 0.3 m ellipse, 6 within 7.9 mm).
     terrain_boxes: bool = False
     terrain_box_tile: float = 0.0
+    terrain_box_arc_segments: int = BOX_ARC_SEGMENTS
     # Commands: name -> (low, high), resampled at reset and every ``command_resample_s``.
     commands: dict[str, tuple[float, float]] = field(default_factory=dict)
     command_resample_s: float = 10.0
