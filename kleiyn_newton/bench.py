@@ -212,7 +212,9 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
     per_physics = time_steps(physics, dev, steps, repeats, warmup)
     cells = env.buf.cell.numpy()
     t = env.table
-    boxes = None if not cfg.terrain_boxes else cell_box_table(t, cfg.terrain_box_tile, cfg.terrain_box_arc_segments)[cells]
+    boxes = None
+    if cfg.terrain_boxes:
+        boxes = cell_box_table(t, cfg.terrain_box_tile, cfg.terrain_box_arc_segments)[cells]
     raw = World(num_worlds, str(dev), waist=cfg.waist, sim=env.world.sim,
                 terrain=None if cfg.terrain_boxes else resolve_terrain(cfg), cell_boxes=boxes, **t.spawn(cells))
     raw.capture()
@@ -380,8 +382,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--task", nargs="+", default=["climb", "walk"], help="env scenario: tasks (default: climb walk)")
     p.add_argument("--terrain", nargs="+", default=["flat"],
                    help="stand scenario: flat, climb_grid, climb_eval, walk_grid, climb_grid_merged, climb_boxes "
-                        "(the grid's level-0 cells as per-world boxes, MuJoCo's collision; climb_boxes:N with N slabs per "
-                        "arc) or a terrain USD path")
+                        "(the grid's level-0 cells as per-world boxes, MuJoCo's collision; climb_boxes:N with N "
+                        "slabs per arc) or a terrain USD path")
     p.add_argument("--profile", type=int, default=0, metavar="STEPS",
                    help="env scenario: also time every kernel over STEPS eager steps and print the top ones")
     p.add_argument("--mjlab", default=None, metavar="PREFIX",

@@ -217,12 +217,15 @@ class KleiynEnv(VecEnv):
         rng = np.random.default_rng(cfg.seed)
         level0 = min(max(cfg.curriculum.start_level, 0), t.num_levels - 1)
         cells = level0 * t.num_columns + rng.integers(0, t.num_columns, n)
-        if not cfg.waist and np.any(t.params["spawn_fold"] != 0):  # any cell: the curriculum may send a world there later
+        # any cell: the curriculum may send a world there later
+        if not cfg.waist and np.any(t.params["spawn_fold"] != 0):
             raise ValueError("the no-waist robot does not fit this terrain's narrowest chimneys (they need the waist)")
-        self._cell_boxes = cell_box_table(t, cfg.terrain_box_tile, cfg.terrain_box_arc_segments) if cfg.terrain_boxes else None  # (cells, boxes, 7)
+        self._cell_boxes = None  # (cells, boxes, 7)
+        if cfg.terrain_boxes:
+            self._cell_boxes = cell_box_table(t, cfg.terrain_box_tile, cfg.terrain_box_arc_segments)
         self.world = World(
-            n, device, waist=cfg.waist, sim=cfg.sim, terrain=None if cfg.terrain_boxes else terrain,
-            **t.spawn(cells), cell_boxes=None if self._cell_boxes is None else self._cell_boxes[cells], contact_forces=True,
+            n, device, waist=cfg.waist, sim=cfg.sim, terrain=None if cfg.terrain_boxes else terrain, **t.spawn(cells),
+            cell_boxes=None if self._cell_boxes is None else self._cell_boxes[cells], contact_forces=True,
             actuator_torques=False,  # the env drives the joints itself (_setup_actuators) and knows their torques
         )
         w = self.world

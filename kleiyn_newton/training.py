@@ -60,7 +60,7 @@ def default_train_cfg(task: str) -> dict:
             "activation": "elu",
             "obs_normalization": True,
             # std_range: rsl-rl's own default, spelled out so that a floor can be set (--set
-            # train.actor.distribution_cfg.std_range=[0.2,1e6]): a floor keeps the policy exploring.
+            # train.actor.distribution_cfg.std_range=(0.25,1e6)): a floor keeps the policy exploring.
             "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 1.0, "std_type": "scalar",
                                  "std_range": [1e-6, 1e6]},
         },

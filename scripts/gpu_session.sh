@@ -26,7 +26,8 @@ python -c "import warp as wp; wp.init(); d = wp.get_device('cuda:0'); \
 print('warp loads', d.get_cuda_output_format(), 'for sm', d.get_cuda_compile_arch())" 2>&1 | tail -1
 compiled() { find "${WARP_CACHE_PATH:-$HOME/.cache/warp}" -newer /tmp/gpu_session.mark \( -name '*.cubin' -o -name '*.ptx' \) | wc -l; }
 if [ $# -gt 0 ]; then
-    timeout $((session_s / 2 - SECONDS)) bash scripts/gpu_measurements.sh /tmp/gpu_session_m "$@"
+    limit=$((session_s / 2 - SECONDS))
+    timeout $((limit > 1 ? limit : 1)) bash scripts/gpu_measurements.sh /tmp/gpu_session_m "$@"  # 0: no limit
     tar czf "$out/measurements.tgz" -C /tmp gpu_session_m
     echo "measurements done; modules compiled on this machine so far: $(compiled)"
 fi

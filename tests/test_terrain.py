@@ -57,8 +57,8 @@ def test_arc_points_lie_on_the_ellipse(radius):
     assert p[:, 0].max() == pytest.approx(cx, abs=2e-3) and p[:, 0].min() == pytest.approx(-w / 2, abs=1e-3)
 
 
-@pytest.mark.parametrize("radius, k", [(0.30, T.BOX_ARC_SEGMENTS), (0.12, T.BOX_ARC_SEGMENTS), (0.0, T.BOX_ARC_SEGMENTS),
-                                       (0.30, 6)])
+@pytest.mark.parametrize("radius, k", [(0.30, T.BOX_ARC_SEGMENTS), (0.12, T.BOX_ARC_SEGMENTS),
+                                       (0.0, T.BOX_ARC_SEGMENTS), (0.30, 6)])
 def test_cell_boxes_face_the_gap_along_the_arc_chords(radius, k):
     """The box form of a cell: each wall's face box spans the wall above the arc, and the k arc slabs' gap-side
     faces are the chords of the junction ellipse, joined end to end from the floor to the wall (no holes)."""
