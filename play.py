@@ -2,9 +2,10 @@
 """Evaluate a trained KLEIYN policy: ``python play.py --checkpoint logs/climb/RUN`` (a run directory picks its
 latest checkpoint).
 
-Climbing: one chimney per --wall-width (sharp corners, r = 0, the last training level's roughness), every --vz
-commanded in parallel, --num-envs episodes per condition, foot friction and masses randomised as in training (no
-pushes or external wrench unless --disturbances). Walking: flat ground, forward speed commands --vx.
+Climbing: one chimney per --wall-width (by default sharp corners, r = 0, and the last training level's roughness;
+--radius 0.3 --roughness 0 is the curriculum's first level), every --vz commanded in parallel, --num-envs episodes
+per condition, foot friction and masses randomised as in training (no pushes or external wrench unless
+--disturbances). Walking: flat ground, forward speed commands --vx.
 
 Writes into --out (default RUN/play/DATE_TIME): metrics.json (also --metrics-json PATH), plots (climb.png: z(t)
 and v_z(t); walk.png: commanded vs actual v_x), rollout.usda (a USD animation of one episode; any USD viewer
@@ -32,6 +33,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--wall-width", type=float, nargs="+", default=None, metavar="W",
                    help="climb: chimney widths [m] (default: 0.90)")
     p.add_argument("--wall-length", type=float, default=None, help="climb: wall length [m] (default: 3.5)")
+    p.add_argument("--radius", type=float, default=0.0,
+                   help="climb: horizontal radius of the wall-floor arc [m] (default: 0, sharp corners; 0.3: the "
+                        "curriculum's first level)")
+    p.add_argument("--roughness", type=float, default=None,
+                   help="climb: wall roughness amplitude [m] (default: the last training level's)")
     p.add_argument("--vz", type=float, nargs="+", default=None, help="climb: commanded v_z [m/s] (default: 0.5)")
     p.add_argument("--vx", type=float, nargs="+", default=None, help="walk: commanded v_x [m/s] (default: 0.5 1.0)")
     p.add_argument("--duration", type=float, default=None, help="seconds per episode (default: climb 10, walk 8)")
@@ -57,6 +63,10 @@ def main(argv: list[str] | None = None) -> int:
     for w in args.wall_width or []:
         if not 0.6 <= w <= 2.0:
             raise UserError(f"--wall-width {w} m is outside what the chimney terrain supports (0.6 to 2.0 m)")
+    if not 0.0 <= args.radius <= 0.5:
+        raise UserError(f"--radius {args.radius} m is outside what the chimney terrain supports (0 to 0.5 m)")
+    if args.roughness is not None and not 0.0 <= args.roughness <= 0.1:
+        raise UserError(f"--roughness {args.roughness} m is outside 0 to 0.1 m")
     print("kleiyn-newton: loading Newton, Warp and rsl-rl ...", flush=True)
     init_warp()
     import numpy as np  # noqa: PLC0415
@@ -93,7 +103,8 @@ def main(argv: list[str] | None = None) -> int:
         if task == "climb":
             env, runner, trace = ev.climb_condition(
                 ckpt, train_env, train_cfg, width, values, num_envs=args.num_envs, duration=duration, device=device,
-                seed=args.seed, wall_length=args.wall_length, disturbances=args.disturbances, cache=CACHE_DIR)
+                seed=args.seed, wall_length=args.wall_length, radius=args.radius, roughness=args.roughness,
+                disturbances=args.disturbances, cache=CACHE_DIR)
             cfg = env.cfg
         else:
             n = args.num_envs * len(values)
@@ -113,7 +124,8 @@ def main(argv: list[str] | None = None) -> int:
             rows = np.arange(k * args.num_envs, (k + 1) * args.num_envs)
             if task == "climb":
                 metrics = ev.climb_metrics(trace, rows)
-                cond = {"task": task, "wall_width_m": width, "vz_ref_mps": v, "duration_s": duration}
+                cond = {"task": task, "wall_width_m": width, "radius_m": args.radius, "vz_ref_mps": v,
+                        "duration_s": duration}
                 groups.append((f"w {width:.2f} m, v_z {v:.2f} m/s", trace, rows, v))
             else:
                 metrics = ev.walk_metrics(trace, rows, full_cmd)

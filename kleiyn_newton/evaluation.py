@@ -126,14 +126,16 @@ def rollout(env, policy, steps: int, recorder=None, torques: bool = False) -> di
 
 def climb_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, width: float, speeds: list[float], *,
                     num_envs: int, duration: float, device: str, seed: int, wall_length: float | None = None,
-                    disturbances: bool = False, torques: bool = False, cache: Path):
-    """One evaluation chimney of ``width``: ``num_envs`` episodes for every commanded speed, all in parallel (world
-    k * num_envs + i runs episode i of speed k). Returns (env, runner, trace)."""
+                    radius: float = 0.0, roughness: float | None = None, disturbances: bool = False,
+                    torques: bool = False, cache: Path):
+    """One evaluation chimney of ``width`` (arc radius ``radius``, wall ``roughness``: chimney_terrain's defaults):
+    ``num_envs`` episodes for every commanded speed, all in parallel (world k * num_envs + i runs episode i of speed
+    k). Returns (env, runner, trace)."""
     from kleiyn_newton.cli import heartbeat  # noqa: PLC0415
     from kleiyn_newton.env import KleiynEnv  # noqa: PLC0415
 
     n = num_envs * len(speeds)
-    terrain = str(chimney_terrain(width, length=wall_length, cache=cache))
+    terrain = str(chimney_terrain(width, radius=radius, roughness=roughness, length=wall_length, cache=cache))
     cfg = eval_config(train_env, num_envs=n, duration=duration, terrain=terrain,
                       commands={"v_z": (min(speeds), max(speeds))}, disturbances=disturbances)
     cfg.seed = seed

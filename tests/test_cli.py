@@ -145,6 +145,8 @@ def test_bad_input_gets_one_line_errors(trained, tmp_path):
     _one_line_error(_cli("play.py", "--checkpoint", str(broken)), "cannot read checkpoint")
     _one_line_error(_cli("play.py", "--checkpoint", str(run), "--wall-width", "0.3"), "wall-width")
     _one_line_error(_cli("play.py", "--checkpoint", str(run), "--num-envs", "0"), "--num-envs")
+    _one_line_error(_cli("play.py", "--checkpoint", str(run), "--radius", "-0.1"), "--radius")
+    _one_line_error(_cli("play.py", "--checkpoint", str(run), "--roughness", "0.5"), "--roughness")
     _one_line_error(_cli("train.py", "--resume", str(tmp_path / "missing")), "not found")
     if task == "walk":
         # A walking policy (35 actor inputs) cannot drive the climbing task (33): refused before any rollout.
@@ -175,7 +177,7 @@ def test_time_limit_stops_after_one_iteration_with_a_resumable_checkpoint(traine
     assert torch.load(run / "model_4.pt", weights_only=False)["iter"] == 4
 
 
-def test_evaluation_uses_the_specified_walls_whatever_the_training_terrain():
+def test_evaluation_uses_the_specified_walls_whatever_the_training_terrain(tmp_path):
     """play.py's episodes run on the chimney as specified (meshes, roughness included), with fixed commands and no
     curriculum moves, also for a policy trained on the per-world box form of the grid."""
     from kleiyn_newton.evaluation import eval_config
@@ -187,6 +189,12 @@ def test_evaluation_uses_the_specified_walls_whatever_the_training_terrain():
     assert cfg.curriculum.mode == "fixed" and cfg.commands == {"vz": (0.5, 0.5)} and cfg.num_envs == 3
     assert cfg.command_resample_s > cfg.episode_length_s == 4.0
     assert trained_on.terrain_boxes  # the training config itself is left as it was
+    # play.py --radius / --roughness: the chimney's arc and walls as asked (e.g. the curriculum's first level).
+    from kleiyn_newton.assets.terrain import read_cell_table
+    from kleiyn_newton.evaluation import chimney_terrain
+
+    t = read_cell_table(chimney_terrain(0.9, radius=0.3, roughness=0.0, cache=tmp_path))
+    assert (t.params["width"][0], t.params["radius"][0], t.params["roughness"][0]) == pytest.approx((0.9, 0.3, 0.0))
 
 
 def _tensors(tree) -> list[torch.Tensor]:
