@@ -4,9 +4,10 @@
 # left, and pack everything into at most 8 files under OUTDIR (the GPU tool's limit):
 #   bash scripts/gpu_session.sh OUTDIR TRAIN_MINUTES [MEASUREMENT_STEP ...]
 # e.g. bash scripts/gpu_session.sh $OUT 6.5 boxes     (steps as in scripts/gpu_measurements.sh; none: train only)
-# Runs: logs/climb/$CLIMB_RUN and logs/walk/$WALK_RUN, resumed when their checkpoints came with the call (unpack
-# the .tgz files of the last chunk into logs/ first). Extra train.py options: $CLIMB_SET and $WALK_SET (--set
-# items). Files written: measurements.tgz, climb_RUN.tgz, walk_RUN.tgz, train_*.log, session.log and
+# Runs: logs/climb/$CLIMB_RUN and logs/$SECOND_TASK/$WALK_RUN (SECOND_TASK: walk by default; climb puts a second
+# climbing variant beside the first), resumed when their checkpoints came with the call (unpack the .tgz files of
+# the last chunk into logs/ first). Extra train.py options: $CLIMB_SET and $WALK_SET (--set items, the latter for
+# the second run). Files written: measurements.tgz, TASK_RUN.tgz per run, train_*.log, session.log and
 # warp_cache_gpu.tgz.NN (the modules this machine compiled). The whole script keeps within $SESSION_S seconds
 # (default 540: a GPU call's 600 less the bundle's install): measurements are cut off past half of it, and the
 # training minutes shrink to what is left, so that the runs still pack their checkpoints.
@@ -44,7 +45,8 @@ bash scripts/train_chunk.sh climb "$climb" "$minutes" "$out" --set $s $r ${CLIMB
     > /tmp/gpu_session_climb.log 2>&1 &
 pids=($!)
 # shellcheck disable=SC2086
-bash scripts/train_chunk.sh walk "$walk" "$minutes" "$out" --set $s $r ${WALK_SET:-} > /tmp/gpu_session_walk.log 2>&1 &
+bash scripts/train_chunk.sh "${SECOND_TASK:-walk}" "$walk" "$minutes" "$out" --set $s $r ${WALK_SET:-} \
+    > /tmp/gpu_session_walk.log 2>&1 &
 pids+=($!)
 wait "${pids[@]}"  # not a bare wait: that would also wait for the tee of this script's own output
 tail -n 3 /tmp/gpu_session_climb.log /tmp/gpu_session_walk.log
