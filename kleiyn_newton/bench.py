@@ -89,9 +89,9 @@ def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, w
     from kleiyn_newton.world import World  # noqa: PLC0415
 
     t0 = time.perf_counter()
-    if terrain.startswith("climb_boxes"):  # climb_boxes, or climb_boxes:N with N slabs per arc
-        _, _, segments = terrain.partition(":")
-        world = _climb_boxes_world(num_worlds, device, sim, int(segments) if segments else None)
+    segments = box_terrain_segments(terrain)
+    if segments is not None:
+        world = _climb_boxes_world(num_worlds, device, sim, segments)
     else:
         path = terrain_path(terrain)
         origins = None
@@ -122,7 +122,22 @@ def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, w
     }
 
 
-def _climb_boxes_world(num_worlds: int, device, sim, arc_segments: int | None = None):
+def box_terrain_segments(name: str) -> int | None:
+    """Slabs per arc of the stand scenario's box terrain ``climb_boxes`` (the default count) or ``climb_boxes:N``;
+    None for any other terrain. ValueError for an N that is not a whole number >= 1."""
+    from kleiyn_newton.terrain import BOX_ARC_SEGMENTS  # noqa: PLC0415
+
+    head, sep, n = name.partition(":")
+    if head != "climb_boxes":
+        return None
+    if not sep:
+        return BOX_ARC_SEGMENTS
+    if not (n.isdigit() and int(n) >= 1):
+        raise ValueError(f"--terrain {name}: climb_boxes:N needs a whole number N >= 1 of slabs per arc")
+    return int(n)
+
+
+def _climb_boxes_world(num_worlds: int, device, sim, arc_segments: int):
     """The CGCL grid's level-0 cells (smooth, r = 0.3 m; the columns in turn) as per-world boxes for MuJoCo's own
     collision, each world holding only its own cell; every robot in its cell's spawn pose (as the env starts)."""
     from kleiyn_newton import paths  # noqa: PLC0415
@@ -132,8 +147,8 @@ def _climb_boxes_world(num_worlds: int, device, sim, arc_segments: int | None = 
 
     t = read_cell_table(paths.TERRAINS["climb_grid"])
     cells = t.cell(0, 0) + np.arange(num_worlds) % t.num_columns  # level-major: level 0 is the first row
-    boxes = cell_box_table(t) if arc_segments is None else cell_box_table(t, arc_segments=arc_segments)
-    return World(num_worlds, device, sim=sim, cell_boxes=boxes[cells], **t.spawn(cells))
+    return World(num_worlds, device, sim=sim, cell_boxes=cell_box_table(t, arc_segments=arc_segments)[cells],
+                 **t.spawn(cells))
 
 
 def contacts_per_world(world) -> float:
@@ -406,12 +421,10 @@ def main(argv: list[str] | None = None) -> int:
         sim_overrides = parse_overrides(args.sim, SimConfig)  # applied on top of each scenario's own settings
         sim = SimConfig(**sim_overrides)
         env_overrides = parse_overrides(args.env, EnvConfig)
+        for terrain in args.terrain:
+            box_terrain_segments(terrain)
     except ValueError as exc:
         p.error(str(exc))
-    for terrain in args.terrain:
-        head, sep, segments = terrain.partition(":")
-        if head == "climb_boxes" and sep and not (segments.isdigit() and int(segments) >= 1):
-            p.error(f"--terrain {terrain}: climb_boxes:N needs a whole number N >= 1 of slabs per arc")
     results = []
     if args.scenario == "train":
         print(f"{'task':6s} {'worlds':>7s} {'samples/s':>12s} {'collect s':>10s} {'update s':>9s} {'collect %':>9s}"

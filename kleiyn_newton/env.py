@@ -76,6 +76,7 @@ TASK_TERMS = {"climb": kw.CLIMB_TERMS, "walk": kw.WALK_TERMS}
 # Key of the per-step log that counts the worlds behind its episode means (the runner drops means of steps with
 # none, which would otherwise read as zeros: e.g. the first 20 s after a resume, when every world starts anew).
 EPISODES_LOGGED = "episodes_logged"
+EPISODE_MEAN_PREFIXES = ("Episode_Reward/", "Episode/")  # per-term reward sums, then EPISODE_STATS
 CACHE_DIR = Path(os.environ.get("KLEIYN_CACHE", Path.home() / ".cache" / "kleiyn-newton"))
 
 
@@ -505,9 +506,8 @@ class KleiynEnv(VecEnv):
         contacts = self.world.contacts if self.world.collision_pipeline is not None else None
         self._t_contact_count = None if contacts is None else wp.to_torch(contacts.rigid_contact_count)
         self._contact_capacity = None if contacts is None else float(max(contacts.rigid_contact_max, 1))
-        self._log_names = [f"Episode_Reward/{name}" for name in self.terms] + [
-            f"Episode/{name}" for name in ke.EPISODE_STATS
-        ]
+        rewards, stats = EPISODE_MEAN_PREFIXES
+        self._log_names = [rewards + name for name in self.terms] + [stats + name for name in ke.EPISODE_STATS]
 
     @property
     def unwrapped(self):

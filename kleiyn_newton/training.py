@@ -277,7 +277,7 @@ def drop_empty_episode_means(step_logs: list[dict]) -> None:
     """In place, once per iteration: remove the episode means of the steps at which no world had yet finished an
     episode (the env's EPISODES_LOGGED count is 0), and the count itself, so that rsl-rl averages real episodes
     only (one host read for the iteration's counts)."""
-    from kleiyn_newton.env import EPISODES_LOGGED  # noqa: PLC0415
+    from kleiyn_newton.env import EPISODE_MEAN_PREFIXES, EPISODES_LOGGED  # noqa: PLC0415
 
     counted = [(e, e.pop(EPISODES_LOGGED)) for e in step_logs if EPISODES_LOGGED in e]
     if not counted:
@@ -285,7 +285,7 @@ def drop_empty_episode_means(step_logs: list[dict]) -> None:
     empty = (torch.stack([torch.as_tensor(c) for _, c in counted]) == 0).tolist()
     for (e, _), none in zip(counted, empty):
         if none:
-            for key in [k for k in e if k.startswith(("Episode/", "Episode_Reward/"))]:
+            for key in [k for k in e if k.startswith(EPISODE_MEAN_PREFIXES)]:
                 del e[key]
 
 

@@ -16,6 +16,9 @@ steps="${*:-stand terrain env train}"
 mkdir -p "$out"
 export PYTHONUNBUFFERED=1
 b="python -m kleiyn_newton.bench --steps 100 --repeats 3 --warmup 10"
+# shorter runs for the env-step variants (the climbing step on meshes takes ~70 ms at 4096 worlds, and each row
+# times it three ways)
+v="python -m kleiyn_newton.bench --steps 30 --repeats 2 --warmup 5"
 run() { echo "== $*" | tee -a "$out/measurements.log"; "$@" 2>&1 | tee -a "$out/measurements.log"; }
 for step in $steps; do
     case "$step" in
@@ -34,7 +37,6 @@ for step in $steps; do
         run $b --worlds 4096 --terrain flat climb_boxes climb_boxes:6 --json "$out/stand_boxes.json" ;;
     boxes_env)  # whether the boxes can become the climbing terrain: the env step on smooth and tiled (rough) boxes
         # at 4096 worlds, and PPO on the tiled ones (what training would run on)
-        v="python -m kleiyn_newton.bench --steps 30 --repeats 2 --warmup 5"
         run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true --json "$out/env_boxes.json"
         run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true terrain_box_tile=0.5 \
             --json "$out/env_boxes_tiled.json"
@@ -47,9 +49,7 @@ for step in $steps; do
     train)  # PPO iterations of train.py
         run python -m kleiyn_newton.bench --scenario train --task climb walk --worlds 4096 --iterations 5 \
             --json "$out/train.json" ;;
-    variants)  # candidates for the step's two large costs (docs/performance.md, "Where the time goes"); shorter
-        # runs (the climbing step on meshes takes ~70 ms at 4096 worlds, and each row times it three ways)
-        v="python -m kleiyn_newton.bench --steps 30 --repeats 2 --warmup 5"
+    variants)  # candidates for the step's two large costs (docs/performance.md, "Where the time goes")
         run $v --scenario env --task climb walk --worlds 4096 --json "$out/env_gap5mm.json"
         run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true --json "$out/env_boxes.json"
         run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true terrain_box_tile=0.5 \

@@ -25,7 +25,8 @@ touch /tmp/gpu_session.mark
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
 python -c "import warp as wp; wp.init(); d = wp.get_device('cuda:0'); \
 print('warp loads', d.get_cuda_output_format(), 'for sm', d.get_cuda_compile_arch())" 2>&1 | tail -1
-compiled() { find "${WARP_CACHE_PATH:-$HOME/.cache/warp}" -newer /tmp/gpu_session.mark \( -name '*.cubin' -o -name '*.ptx' \) | wc -l; }
+cache="${WARP_CACHE_PATH:-$HOME/.cache/warp}"  # Warp's (and scripts/warp_cache.sh's)
+compiled() { find "$cache" -newer /tmp/gpu_session.mark \( -name '*.cubin' -o -name '*.ptx' \) | wc -l; }
 if [ $# -gt 0 ]; then
     limit=$((session_s / 2 - SECONDS))
     timeout $((limit > 1 ? limit : 1)) bash scripts/gpu_measurements.sh /tmp/gpu_session_m "$@"  # 0: no limit
@@ -52,7 +53,6 @@ wait "${pids[@]}"  # not a bare wait: that would also wait for the tee of this s
 tail -n 3 /tmp/gpu_session_climb.log /tmp/gpu_session_walk.log
 echo "modules compiled on this machine: $(compiled)"
 # what this machine compiled (the carried cache lacked it), for the next fresh one: add the file to .devbundle/wcache/
-cache="${WARP_CACHE_PATH:-$HOME/.cache/warp}"
 new=$(cd "$cache" && find . -mindepth 2 -maxdepth 2 -type d -newer /tmp/gpu_session.mark)
 if [ -n "$new" ]; then
     # shellcheck disable=SC2086

@@ -203,6 +203,7 @@ def test_feet_pressed_on_the_walls_hold_the_robot_up_and_feet_short_of_them_do_n
         "cell_boxes": cell_box_table(t, tile=0.5)[[cell, cell]]}
     world = World(2, "cpu", origins=origins, **kw)
     idx = world.index
+    coord = lambda name: RobotIndex.ROOT_COORDS + idx.joint(name)  # noqa: E731
     reach = p["width"][cell] / 2 - robot.FOOT_RADIUS - robot.HIP_X  # hip to wall along x, less the foot's radius
     drop = 0.22  # hip above the foot
     q = world.model.joint_q.numpy().reshape(2, -1)
@@ -213,10 +214,10 @@ def test_feet_pressed_on_the_walls_hold_the_robot_up_and_feet_short_of_them_do_n
             sx = robot.LEG_SIGNS[leg][0]
             for arr, beyond in ((q, start), (target, aim)):
                 hip, knee = robot.leg_ik(-(reach + beyond), drop)
-                arr[w, 7 + idx.joint(f"{leg}_collar")] = 0.0
-                arr[w, 7 + idx.joint(f"{leg}_hip")] = sx * hip
-                arr[w, 7 + idx.joint(f"{leg}_knee")] = sx * knee
-        q[w, 7 + idx.joint("waist")] = target[w, 7 + idx.joint("waist")] = 0.0
+                arr[w, coord(f"{leg}_collar")] = 0.0
+                arr[w, coord(f"{leg}_hip")] = sx * hip
+                arr[w, coord(f"{leg}_knee")] = sx * knee
+        q[w, coord("waist")] = target[w, coord("waist")] = 0.0
     world.state_0.joint_q.assign(q.ravel())
     world.state_0.joint_qd.zero_()
     newton.eval_fk(world.model, world.state_0.joint_q, world.state_0.joint_qd, world.state_0)
