@@ -540,9 +540,10 @@ class KleiynEnv(VecEnv):
         """Means over the last finished episode of every world that has finished one (device tensors; rsl-rl turns
         them into numbers once per iteration), and under EPISODES_LOGGED how many worlds that is."""
         has = self._t_has_episode
-        means = (self._t_last_episode * has[:, None]).sum(0) / has.sum().clamp(min=1.0)
+        count = has.sum()  # 0 until a world finishes an episode: the means below are then no data
+        means = (self._t_last_episode * has[:, None]).sum(0) / count.clamp(min=1.0)
         log = dict(zip(self._log_names, means.unbind()))
-        log[EPISODES_LOGGED] = has.sum()  # 0 until a world finishes an episode: the means above are then no data
+        log[EPISODES_LOGGED] = count
         log["Curriculum/level"] = self._t_level.float().mean()
         if self._ramp_term is not None:  # the factor applied at this step
             k = self._ramp_term
