@@ -476,6 +476,21 @@ def main(argv: list[str] | None = None) -> int:
 _MJLAB_SHADOWED = ("mujoco", "mujoco_warp", "newton", "rsl_rl", "rsl_rl_lib")
 
 
+def mjlab_pythonpath(prefix, deps_site, tmp: Path) -> list[str]:
+    """The PYTHONPATH of an mjlab subprocess: mjlab's prefix, then links (made under ``tmp``) to every package of
+    ``deps_site`` except the ones mjlab pins differently, then this repository."""
+    path = [str(Path(prefix).resolve())]
+    if deps_site:
+        deps = tmp / "deps"
+        deps.mkdir()
+        for entry in Path(deps_site).iterdir():
+            stem = entry.name.split("-")[0].split(".")[0]
+            if stem.lower() not in _MJLAB_SHADOWED:
+                (deps / entry.name).symlink_to(entry.resolve())
+        path.append(str(deps))
+    return [*path, str(Path(__file__).resolve().parents[1])]
+
+
 def run_mjlab(args, ours: list[dict], train: bool) -> list[dict]:
     """mjlab's Go1 flat task at the same world counts, in a subprocess (kleiyn_newton/bench_mjlab.py); its rows,
     or one row saying why it could not run."""
@@ -484,18 +499,8 @@ def run_mjlab(args, ours: list[dict], train: bool) -> list[dict]:
     import subprocess  # noqa: PLC0415
     import tempfile  # noqa: PLC0415
 
-    repo = Path(__file__).resolve().parents[1]
     with tempfile.TemporaryDirectory() as tmp:
-        path = [str(Path(args.mjlab).resolve())]
-        if args.mjlab_deps:  # links to every package of SITE except the shadowed ones
-            deps = Path(tmp) / "deps"
-            deps.mkdir()
-            for entry in Path(args.mjlab_deps).iterdir():
-                stem = entry.name.split("-")[0].split(".")[0]
-                if stem.lower() not in _MJLAB_SHADOWED:
-                    (deps / entry.name).symlink_to(entry.resolve())
-            path.append(str(deps))
-        path.append(str(repo))
+        path = mjlab_pythonpath(args.mjlab, args.mjlab_deps, Path(tmp))
         out = Path(tmp) / "mjlab.json"
         cmd = [sys.executable, "-m", "kleiyn_newton.bench_mjlab", "--worlds", *map(str, args.worlds), "--steps",
                str(args.steps), "--repeats", str(args.repeats), "--warmup", str(args.warmup), "--json", str(out)]

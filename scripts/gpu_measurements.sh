@@ -32,9 +32,9 @@ for step in $steps; do
         # the broad phase: Newton's default tests every robot shape against all 100 terrain meshes (explicit pairs)
         run $b --worlds 4096 --terrain climb_grid --sim use_mujoco_contacts=false broad_phase=sap \
             --json "$out/terrain_newton_sap.json" ;;
-    boxes)  # issue 3's comparison for the per-world boxes alone: flat ground vs the level-0 cells as boxes (12 and
-        # 6 slabs per arc), one run
-        run $b --worlds 4096 --terrain flat climb_boxes climb_boxes:6 --json "$out/stand_boxes.json" ;;
+    boxes)  # issue 3's comparison for the per-world boxes alone: flat ground vs the level-0 cells as boxes (12, 6
+        # and 4 slabs per arc), one run
+        run $b --worlds 4096 --terrain flat climb_boxes climb_boxes:6 climb_boxes:4 --json "$out/stand_boxes.json" ;;
     boxes_env)  # whether the boxes can become the climbing terrain: the env step on smooth and tiled (rough) boxes
         # at 4096 worlds, and PPO on the tiled ones (what training would run on)
         run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true --json "$out/env_boxes.json"

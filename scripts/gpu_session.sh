@@ -10,7 +10,8 @@
 # the second run). Files written: measurements.tgz, TASK_RUN.tgz per run, train_*.log, session.log and
 # warp_cache_gpu.tgz.NN (the modules this machine compiled). The whole script keeps within $SESSION_S seconds
 # (default 540: a GPU call's 600 less the bundle's install): measurements are cut off past half of it, and the
-# training minutes shrink to what is left, so that the runs still pack their checkpoints.
+# training minutes shrink to what is left, so that the runs still pack their checkpoints. $MEASURE_S moves that
+# cut-off; TRAIN_MINUTES 0 measures only.
 set -u
 out="${1:?usage: gpu_session.sh OUTDIR TRAIN_MINUTES [STEP ...]}" minutes="${2:?TRAIN_MINUTES}"
 shift 2
@@ -27,14 +28,30 @@ python -c "import warp as wp; wp.init(); d = wp.get_device('cuda:0'); \
 print('warp loads', d.get_cuda_output_format(), 'for sm', d.get_cuda_compile_arch())" 2>&1 | tail -1
 cache="${WARP_CACHE_PATH:-$HOME/.cache/warp}"  # Warp's (and scripts/warp_cache.sh's)
 compiled() { find "$cache" -newer /tmp/gpu_session.mark \( -name '*.cubin' -o -name '*.ptx' \) | wc -l; }
+pack_new_modules() {  # what this machine compiled (the carried cache lacked it), for the next fresh one: add the
+    # file to .devbundle/wcache/
+    echo "modules compiled on this machine: $(compiled)"
+    local new
+    new=$(cd "$cache" && find . -mindepth 2 -maxdepth 2 -type d -newer /tmp/gpu_session.mark)
+    if [ -n "$new" ]; then
+        # shellcheck disable=SC2086
+        (cd "$cache" && tar czf - $new) | split -b 15M -d -a 2 - "$out/warp_cache_gpu.tgz."
+    fi
+    ls -la "$out"
+}
 if [ $# -gt 0 ]; then
-    limit=$((session_s / 2 - SECONDS))
+    limit=$((${MEASURE_S:-$((session_s / 2))} - SECONDS))
     timeout $((limit > 1 ? limit : 1)) bash scripts/gpu_measurements.sh /tmp/gpu_session_m "$@"  # 0: no limit
     tar czf "$out/measurements.tgz" -C /tmp gpu_session_m
     echo "measurements done; modules compiled on this machine so far: $(compiled)"
 fi
 # 60 s for the iteration past the limit and the packing
 minutes=$(python -c "print(round(min($minutes, ($session_s - $SECONDS - 60) / 60), 2))")
+if python -c "import sys; sys.exit($minutes > 0)"; then
+    echo "no training (TRAIN_MINUTES 0, or no time left)"
+    pack_new_modules
+    exit 0
+fi
 echo "training for $minutes minutes"
 # bounded action noise with a floor (GPU chunk 2: without one it shrank to 0.036 and exploration stopped)
 s="train.actor.distribution_cfg.init_std=0.5 train.algorithm.entropy_coef=0.001"
@@ -51,11 +68,4 @@ bash scripts/train_chunk.sh "${SECOND_TASK:-walk}" "$walk" "$minutes" "$out" --s
 pids+=($!)
 wait "${pids[@]}"  # not a bare wait: that would also wait for the tee of this script's own output
 tail -n 3 /tmp/gpu_session_climb.log /tmp/gpu_session_walk.log
-echo "modules compiled on this machine: $(compiled)"
-# what this machine compiled (the carried cache lacked it), for the next fresh one: add the file to .devbundle/wcache/
-new=$(cd "$cache" && find . -mindepth 2 -maxdepth 2 -type d -newer /tmp/gpu_session.mark)
-if [ -n "$new" ]; then
-    # shellcheck disable=SC2086
-    (cd "$cache" && tar czf - $new) | split -b 15M -d -a 2 - "$out/warp_cache_gpu.tgz."
-fi
-ls -la "$out"
+pack_new_modules

@@ -8,6 +8,7 @@ loaded module for the GPU's architecture into the cache, and carry the cache ove
 that the GPU path creates differently (or only there) is simply compiled there as before.
 
     python scripts/warp_aot.py --out DIR [--arch 90] [--ptx-arch 75]
+    python scripts/warp_aot.py --out DIR --mjlab PREFIX --mjlab-deps SITE   # mjlab's Go1 task (bench --mjlab)
     WARP_CACHE_PATH=DIR bash scripts/warp_cache.sh pack .devbundle/wcache     # the parts to carry to the GPU
 """
 
@@ -39,6 +40,11 @@ WORKLOADS = [
 ]
 
 
+# the mjlab comparison of kleiyn_newton.bench --mjlab (env step and PPO), run under mjlab's own MuJoCo-Warp
+MJLAB_WORKLOAD = ["--worlds", "2", "--steps", "2", "--repeats", "1", "--warmup", "1", "--iterations", "1",
+                  "--device", "cpu"]
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--arch", type=int, nargs="+", default=[90], help="CUDA architectures (90: H100, H200)")
@@ -46,14 +52,37 @@ def main() -> int:
     # and then compiles for min(device arch, its default PTX arch, 75): write both, the GPU host's driver decides
     p.add_argument("--ptx-arch", type=int, default=75, help="also write PTX for this architecture (0: none)")
     p.add_argument("--out", default="warp_aot_cache", help="a cache tree to unpack over ~/.cache/warp on the GPU")
+    p.add_argument("--mjlab", default=None, metavar="PREFIX",
+                   help="instead: mjlab's kernels (its pinned MuJoCo-Warp), in a subprocess as the benchmark runs it")
+    p.add_argument("--mjlab-deps", default=None, metavar="SITE", help="as kleiyn_newton.bench --mjlab-deps")
+    p.add_argument("--in-mjlab", action="store_true", help=argparse.SUPPRESS)  # the subprocess itself
     args = p.parse_args()
 
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    from kleiyn_newton import bench
+    if args.mjlab:
+        import subprocess  # noqa: PLC0415
+        import tempfile  # noqa: PLC0415
+        from pathlib import Path  # noqa: PLC0415
 
-    for argv in WORKLOADS:
-        print("workload:", " ".join(argv), flush=True)
-        bench.main([*argv, "--device", "cpu"])
+        from kleiyn_newton.bench import mjlab_pythonpath  # noqa: PLC0415
+
+        with tempfile.TemporaryDirectory() as tmp:
+            path = mjlab_pythonpath(args.mjlab, args.mjlab_deps, Path(tmp))
+            cmd = [sys.executable, os.path.abspath(__file__), "--in-mjlab", "--out", os.path.abspath(args.out),
+                   "--arch", *map(str, args.arch), "--ptx-arch", str(args.ptx_arch)]
+            env = {**os.environ, "PYTHONPATH": os.pathsep.join(path), "MUJOCO_GL": "disable"}
+            return subprocess.run(cmd, env=env, cwd=tmp).returncode
+    if args.in_mjlab:
+        from kleiyn_newton import bench_mjlab  # noqa: PLC0415
+
+        print("workload: mjlab", " ".join(MJLAB_WORKLOAD), flush=True)
+        bench_mjlab.main(MJLAB_WORKLOAD)
+    else:
+        from kleiyn_newton import bench  # noqa: PLC0415
+
+        for argv in WORKLOADS:
+            print("workload:", " ".join(argv), flush=True)
+            bench.main([*argv, "--device", "cpu"])
 
     from warp._src import context
 
