@@ -43,7 +43,10 @@ for step in $steps; do
         run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true terrain_box_tile=0.5 \
             terrain_box_arc_segments=6 --json "$out/env_boxes_tiled_arc6.json"
         run python -m kleiyn_newton.bench --scenario train --task climb --worlds 4096 --iterations 5 \
-            --env terrain_boxes=true terrain_box_tile=0.5 --json "$out/train_boxes_tiled.json" ;;
+            --env terrain_boxes=true terrain_box_tile=0.5 --json "$out/train_boxes_tiled.json"
+        # moving robots among boxes make more contacts than standing ones: what half the solver's iteration cap gains
+        run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true --sim iterations=10 \
+            --json "$out/env_boxes_iter10.json" ;;
     env)  # the full environment step next to raw physics of the same scene
         run $b --scenario env --task climb walk --worlds 4096 16384 --profile 5 --json "$out/env.json" ;;
     train)  # PPO iterations of train.py
