@@ -89,9 +89,9 @@ def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, w
     from kleiyn_newton.world import World  # noqa: PLC0415
 
     t0 = time.perf_counter()
-    segments = box_terrain_segments(terrain)
-    if segments is not None:
-        world = _climb_boxes_world(num_worlds, device, sim, segments)
+    boxes = box_terrain(terrain)
+    if boxes is not None:
+        world = _climb_boxes_world(num_worlds, device, sim, *boxes)
     else:
         path = terrain_path(terrain)
         origins = None
@@ -122,24 +122,31 @@ def bench_stand(num_worlds: int, device: str | None, steps: int, repeats: int, w
     }
 
 
-def box_terrain_segments(name: str) -> int | None:
-    """Slabs per arc of the stand scenario's box terrain ``climb_boxes`` (the default count) or ``climb_boxes:N``;
-    None for any other terrain. ValueError for an N that is not a whole number >= 1."""
+def box_terrain(name: str) -> tuple[int, float] | None:
+    """Slabs per arc and wall tile size [m] of the stand scenario's box terrain: ``climb_boxes`` (the defaults:
+    BOX_ARC_SEGMENTS slabs, untiled faces), ``climb_boxes:N`` or ``climb_boxes:N:TILE``; None for any other
+    terrain. ValueError for an N that is not a whole number >= 1 or a TILE that is not a size >= 0."""
     from kleiyn_newton.terrain import BOX_ARC_SEGMENTS  # noqa: PLC0415
 
-    head, sep, n = name.partition(":")
+    head, *rest = name.split(":")
     if head != "climb_boxes":
         return None
-    if not sep:
-        return BOX_ARC_SEGMENTS
-    if not (n.isdigit() and int(n) >= 1):
-        raise ValueError(f"--terrain {name}: climb_boxes:N needs a whole number N >= 1 of slabs per arc")
-    return int(n)
+    usage = f"--terrain {name}: climb_boxes[:N[:TILE]] needs a whole number N >= 1 of slabs per arc and a tile size >= 0 m"
+    if len(rest) > 2 or (rest and not (rest[0].isdigit() and int(rest[0]) >= 1)):
+        raise ValueError(usage)
+    try:
+        tile = float(rest[1]) if len(rest) == 2 else 0.0
+    except ValueError:
+        raise ValueError(usage) from None
+    if not tile >= 0:
+        raise ValueError(usage)
+    return (int(rest[0]) if rest else BOX_ARC_SEGMENTS), tile
 
 
-def _climb_boxes_world(num_worlds: int, device, sim, arc_segments: int):
+def _climb_boxes_world(num_worlds: int, device, sim, arc_segments: int, tile: float):
     """The CGCL grid's level-0 cells (smooth, r = 0.3 m; the columns in turn) as per-world boxes for MuJoCo's own
-    collision, each world holding only its own cell; every robot in its cell's spawn pose (as the env starts)."""
+    collision, each world holding only its own cell, the wall faces in tiles of ``tile`` m (0: one box each); every
+    robot in its cell's spawn pose (as the env starts)."""
     from kleiyn_newton import paths  # noqa: PLC0415
     from kleiyn_newton.assets.terrain import read_cell_table  # noqa: PLC0415
     from kleiyn_newton.env import cell_box_table  # noqa: PLC0415
@@ -147,7 +154,7 @@ def _climb_boxes_world(num_worlds: int, device, sim, arc_segments: int):
 
     t = read_cell_table(paths.TERRAINS["climb_grid"])
     cells = t.cell(0, 0) + np.arange(num_worlds) % t.num_columns  # level-major: level 0 is the first row
-    return World(num_worlds, device, sim=sim, cell_boxes=cell_box_table(t, arc_segments=arc_segments)[cells],
+    return World(num_worlds, device, sim=sim, cell_boxes=cell_box_table(t, tile, arc_segments)[cells],
                  **t.spawn(cells))
 
 
@@ -398,7 +405,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--terrain", nargs="+", default=["flat"],
                    help="stand scenario: flat, climb_grid, climb_eval, walk_grid, climb_grid_merged, climb_boxes "
                         "(the grid's level-0 cells as per-world boxes, MuJoCo's collision; climb_boxes:N with N "
-                        "slabs per arc) or a terrain USD path")
+                        "slabs per arc, climb_boxes:N:TILE with the wall faces in tiles of TILE m) or a terrain USD "
+                        "path")
     p.add_argument("--profile", type=int, default=0, metavar="STEPS",
                    help="env scenario: also time every kernel over STEPS eager steps and print the top ones")
     p.add_argument("--mjlab", default=None, metavar="PREFIX",
@@ -422,7 +430,7 @@ def main(argv: list[str] | None = None) -> int:
         sim = SimConfig(**sim_overrides)
         env_overrides = parse_overrides(args.env, EnvConfig)
         for terrain in args.terrain:
-            box_terrain_segments(terrain)
+            box_terrain(terrain)
     except ValueError as exc:
         p.error(str(exc))
     results = []

@@ -2,7 +2,7 @@
 # The GPU measurements behind docs/performance.md and docs/terrain.md, in one command:
 #   bash scripts/gpu_measurements.sh OUTDIR [STEP ...]     (OUTDIR defaults to $OUT, else ./measurements)
 # STEPs (default: all, in this order): stand terrain env train; also boxes (flat vs per-world boxes only) and
-# boxes_env (the climbing env and PPO on smooth and tiled boxes); also
+# boxes_env (the climbing env and PPO on smooth and tiled boxes), boxes_tiles (6 slabs, tiled walls); also
 # variants (the climbing and walking env step at 4096 worlds under the settings that the profile says may pay:
 # contact gap, solver iterations, the climbing grid as per-world boxes); also mjlab (mjlab's Go1 flat task beside
 # ours: needs mjlab installed in its own prefix $MJLAB_PREFIX, default /tmp/site_mjlab; $MJLAB_DEPS, default /tmp/site, is the
@@ -35,6 +35,12 @@ for step in $steps; do
     boxes)  # issue 3's comparison for the per-world boxes alone: flat ground vs the level-0 cells as boxes (12, 6
         # and 4 slabs per arc), one run
         run $b --worlds 4096 --terrain flat climb_boxes climb_boxes:6 climb_boxes:4 --json "$out/stand_boxes.json" ;;
+    boxes_tiles)  # 6 slabs per arc with the wall faces whole, in 1 m tiles (36 boxes per world) and in 0.5 m tiles
+        # (96), against flat ground in one run; then the climbing env on 6 slabs, with its profile
+        run $b --worlds 4096 --terrain flat climb_boxes:6 climb_boxes:6:1.0 climb_boxes:6:0.5 \
+            --json "$out/stand_boxes_tiles.json"
+        run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true terrain_box_arc_segments=6 \
+            --profile 3 --json "$out/env_boxes_arc6.json" ;;
     boxes_env)  # whether the boxes can become the climbing terrain: the env step on smooth and tiled (rough) boxes
         # at 4096 worlds, and PPO on the tiled ones (what training would run on)
         run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true --json "$out/env_boxes.json"
@@ -65,6 +71,6 @@ for step in $steps; do
         run $b --scenario env --task walk --worlds 4096 16384 $m --json "$out/mjlab_env.json"
         run python -m kleiyn_newton.bench --scenario train --task walk --worlds 4096 --iterations 5 $m \
             --json "$out/mjlab_train.json" ;;
-    *) echo "unknown step $step (stand, terrain, boxes, boxes_env, env, train, variants, mjlab)" >&2; exit 2 ;;
+    *) echo "unknown step $step (stand, terrain, boxes, boxes_tiles, boxes_env, env, train, variants, mjlab)" >&2; exit 2 ;;
     esac
 done
