@@ -139,7 +139,10 @@ def chimney_walls(cell: ChimneyCell, centre=(0.0, 0.0)) -> tuple[trimesh.Trimesh
     return chimney_wall(cell, -1, centre), chimney_wall(cell, +1, centre)
 
 
-BOX_ARC_SEGMENTS = 12  # chord sagitta about 2 mm for r = 0.3 m at the floor end of the arc
+# Six chords stay within 5.4 mm of the r = 0.3 m ellipse (12: 1.4 mm; cell_boxes spaces them), and on an H100 4096
+# robots standing on them ran at 77 % of flat ground against 61 % with 12 (docs/terrain.md; measured with evenly
+# spaced chords): fewer boxes per world, fewer contacts.
+BOX_ARC_SEGMENTS = 6
 BOX_FIELDS = ("x", "y", "z", "pitch", "hx", "hy", "hz")  # one row of cell_boxes
 
 
@@ -158,7 +161,11 @@ def cell_boxes(cell: ChimneyCell, centre=(0.0, 0.0), segments: int = BOX_ARC_SEG
     ty, tz = cell.length / ny, (h - rv) / nz
     yc = -half_y + ty * (np.arange(ny) + 0.5)
     zc = rv + tz * (np.arange(nz) + 0.5)
-    phi = np.linspace(math.pi / 2, 0.0, segments + 1)
+    # Chord ends from the floor end (phi = pi/2) to the wall end (0), denser near the floor, where the ellipse bends
+    # most (its radius of curvature there is r^2 / rv, 9 cm at r = 0.3 m, against rv^2 / r at the wall): evenly spaced
+    # in (i / segments)^1.5 of the angle, 6 chords meet the floor at a 10 degree kink and stay within 5.4 mm of the
+    # ellipse, where evenly spaced ones make a 24 degree kink and stay within 7.9 mm.
+    phi = math.pi / 2 * (1.0 - (np.arange(segments + 1) / segments) ** 1.5)
     arc = np.stack([-w2 + r - r * np.cos(phi), rv - rv * np.sin(phi)], axis=1)  # left wall, floor end first
     rows = []
     for side in (-1.0, 1.0):

@@ -88,6 +88,15 @@ def _tuples(value):
     return tuple(value) if isinstance(value, list) else value
 
 
+# What a run saved before a config key existed ran with, where that differs from the key's default today: such a
+# run resumes as it was trained (an absent key otherwise takes today's default).
+VALUES_BEFORE_KEY_EXISTED = {
+    "terrain_boxes": False,  # the climbing task ran on the chimney's meshes
+    "terrain_box_tile": 0.0,
+    "terrain_box_arc_segments": 12,
+}
+
+
 def env_config_from_dict(data: dict) -> EnvConfig:
     """Rebuild a task's config tree from its JSON form (lists back to tuples where the dataclass has tuples)."""
     data = dict(data)
@@ -95,6 +104,7 @@ def env_config_from_dict(data: dict) -> EnvConfig:
     if task not in TASKS:
         raise UserError(f"config names unknown task {task!r}")
     cls = TASKS[task]
+    data = {**VALUES_BEFORE_KEY_EXISTED, **data}
     names = {f.name for f in dataclasses.fields(cls)}
     kwargs = {}
     for key, value in data.items():

@@ -32,9 +32,9 @@ for step in $steps; do
         # the broad phase: Newton's default tests every robot shape against all 100 terrain meshes (explicit pairs)
         run $b --worlds 4096 --terrain climb_grid --sim use_mujoco_contacts=false broad_phase=sap \
             --json "$out/terrain_newton_sap.json" ;;
-    boxes)  # issue 3's comparison for the per-world boxes alone: flat ground vs the level-0 cells as boxes (12, 6
-        # and 4 slabs per arc), one run
-        run $b --worlds 4096 --terrain flat climb_boxes climb_boxes:6 climb_boxes:4 --json "$out/stand_boxes.json" ;;
+    boxes)  # issue 3's comparison for the per-world boxes alone: flat ground vs the level-0 cells as boxes (6 slabs
+        # per arc, the default, and 12), one run
+        run $b --worlds 4096 --terrain flat climb_boxes climb_boxes:12 --json "$out/stand_boxes.json" ;;
     boxes_tiles)  # 6 slabs per arc with the wall faces whole, in 1 m tiles (36 boxes per world) and in 0.5 m tiles
         # (96), against flat ground in one run; then the climbing env on 6 slabs, with its profile
         run $b --worlds 4096 --terrain flat climb_boxes:6 climb_boxes:6:1.0 climb_boxes:6:0.5 \

@@ -433,8 +433,9 @@ def test_env_state_round_trip(climb_env):
 
 def test_box_terrain_follows_each_world_to_its_new_cell(small_climb_terrain):
     """terrain_boxes: each world holds its own cell as boxes (MuJoCo's collision); moved to another cell, the
-    world's walls move with it in Newton's model and in MuJoCo's geoms, and the robot stands there."""
-    env = KleiynEnv(climb_config(small_climb_terrain, terrain_boxes=True), "cpu")
+    world's walls move with it in Newton's model and in MuJoCo's geoms, and the robot stands there. (Whole wall
+    faces here, one box each; the tiled ones: test_box_terrain_tiles_carry_each_cells_roughness.)"""
+    env = KleiynEnv(climb_config(small_climb_terrain, terrain_boxes=True, terrain_box_tile=0.0), "cpu")
     t, b, w = env.table, env.buf, env.world
     assert w.sim.use_mujoco_contacts and w.collision_pipeline is None and w.graph is not None
     assert env.load_state_dict({"global_step": 0, "level": torch.tensor([2, 1, 0, 2])})
@@ -468,18 +469,18 @@ def test_box_terrain_follows_each_world_to_its_new_cell(small_climb_terrain):
 
 def test_box_terrain_tiles_carry_each_cells_roughness(small_climb_terrain):
     """terrain_box_tile: the same tile grid in every cell, flat walls at level 0, bumps within each cell's roughness
-    above it; robots stand on the tiled walls (here with 6 slabs per arc, terrain_box_arc_segments)."""
+    above it; robots stand on the tiled walls (here with 12 slabs per arc, terrain_box_arc_segments, not the default)."""
     t = read_cell_table(small_climb_terrain)
-    rows = cell_box_table(t, tile=0.5, arc_segments=6)
+    rows = cell_box_table(t, tile=0.5, arc_segments=12)
     ny, nz = int(np.ceil(t.params["length"].max() / 0.5)), int(np.ceil(3.0 / 0.5))
-    assert rows.shape == (t.num_cells, 2 * (ny * nz + 6), 7)
+    assert rows.shape == (t.num_cells, 2 * (ny * nz + 12), 7)
     for c in range(t.num_cells):
         left = rows[c, : ny * nz]  # the left wall's tiles: inner face at x = origin - w/2 + bump
         bump = left[:, 0] + left[:, 4] - (t.origins[c, 0] - t.params["width"][c] / 2)
         assert np.abs(bump).max() <= t.params["roughness"][c] + 1e-9
         assert (np.ptp(bump) > 0) == (t.params["roughness"][c] > 0)
     env = KleiynEnv(climb_config(small_climb_terrain, terrain_boxes=True, terrain_box_tile=0.5,
-                                 terrain_box_arc_segments=6), "cpu")
+                                 terrain_box_arc_segments=12), "cpu")
     assert len(env.world.cell_box_shapes) == rows.shape[1]
     assert env.load_state_dict({"global_step": 0, "level": torch.tensor([2, 2, 1, 0])})  # rough levels too
     for _ in range(25):

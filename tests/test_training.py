@@ -67,6 +67,27 @@ def test_an_action_noise_floor_reaches_the_policy_and_older_runs_load_with_the_n
     assert back["algorithm"]["entropy_coef"] == 0.001
 
 
+def test_runs_saved_before_the_box_terrain_keys_resume_on_what_they_trained_on(tmp_path):
+    """The climbing task now trains on per-world boxes (6 slabs, 0.5 m tiles); a run whose config predates those keys
+    ran on the chimney's meshes (and a box run before the slab key on 12 slabs), and resumes so."""
+    import json
+
+    env = make_config("climb")
+    assert env.terrain_boxes and env.terrain_box_tile == 0.5 and env.terrain_box_arc_segments == 6
+    tr.save_config(tmp_path, env, tr.default_train_cfg("climb"))
+    path = tmp_path / tr.CONFIG_FILE
+    data = json.loads(path.read_text())
+    for key in ("terrain_boxes", "terrain_box_tile", "terrain_box_arc_segments"):
+        del data["env"][key]
+    path.write_text(json.dumps(data))
+    back, _ = tr.load_config(tmp_path)
+    assert not back.terrain_boxes and back.terrain_box_tile == 0.0 and back.terrain_box_arc_segments == 12
+    data["env"]["terrain_boxes"] = True  # GPU chunk 2's run: boxes, saved before the slab count was a key
+    path.write_text(json.dumps(data))
+    back, _ = tr.load_config(tmp_path)
+    assert back.terrain_boxes and back.terrain_box_arc_segments == 12
+
+
 def test_episode_means_of_steps_with_no_finished_episode_are_dropped():
     """rsl-rl averages each key over the iteration's steps: steps whose means cover no episode must not count as
     zeros (the curves showed a drop to 0 m after every resume)."""

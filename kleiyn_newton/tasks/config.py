@@ -78,7 +78,8 @@ class EnvConfig:
     # each world holds its own cell, moved and resized when the world changes cell. terrain_box_tile > 0 [m] splits
     # the wall faces into tiles of about that size that carry the roughness (piecewise constant; the arcs stay
     # smooth); 0 leaves the roughness out. terrain_box_arc_segments: slabs per arc (fewer: fewer collision pairs and
-    # contacts, a coarser arc; 12 chords stay within 2.1 mm of the r = 0.3 m ellipse, 6 within 7.9 mm).
+    # contacts, a coarser arc; 6 chords stay within 5.4 mm of the r = 0.3 m ellipse, 12 within 1.4 mm). The climbing
+    # task's defaults: tasks/climb.py.
     terrain_boxes: bool = False
     terrain_box_tile: float = 0.0
     terrain_box_arc_segments: int = BOX_ARC_SEGMENTS
