@@ -387,7 +387,8 @@ def bench_train(task: str, num_worlds: int, device: str | None, iterations: int,
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m kleiyn_newton.bench", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--worlds", type=int, nargs="+", default=[1024, 4096], help="world counts (default: 1024 4096)")
+    p.add_argument("--worlds", type=int, nargs="+", default=[1024, 4096, 8192, 16384],
+                   help="world counts (default: 1024 4096 8192 16384)")
     p.add_argument("--device", default=None, help="Warp device (default: cuda:0 if present, else cpu)")
     p.add_argument("--steps", type=int, default=200, help="timed control steps per repeat (default: 200)")
     p.add_argument("--repeats", type=int, default=5, help="repeats; the median is reported (default: 5)")

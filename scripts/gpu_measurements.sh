@@ -1,18 +1,18 @@
 #!/usr/bin/env bash
 # The GPU measurements behind docs/performance.md and docs/terrain.md, in one command:
 #   bash scripts/gpu_measurements.sh OUTDIR [STEP ...]     (OUTDIR defaults to $OUT, else ./measurements)
-# STEPs (default: all, in this order): stand terrain env train; also boxes (flat vs per-world boxes only) and
-# boxes_env (the climbing env and PPO on smooth and tiled boxes), boxes_tiles (6 slabs, tiled walls); also
-# variants (the climbing and walking env step at 4096 worlds under the settings that the profile says may pay:
-# contact gap, solver iterations, the climbing grid as per-world boxes); also mjlab (mjlab's Go1 flat task beside
-# ours: needs mjlab installed in its own prefix $MJLAB_PREFIX, default /tmp/site_mjlab; $MJLAB_DEPS, default /tmp/site, is the
-# main prefix whose other packages it may use). Each writes a JSON file and appends its table to
-# OUTDIR/measurements.log; a failing step does not stop the others. All of them take about 8 minutes on one H100
-# with a cold Warp kernel cache; on machines that may be taken back mid-run, run them as separate commands.
+# STEPs (default: stand env train, the table of docs/performance.md: 1024-16384 worlds, both tasks, and mjlab's Go1
+# flat task beside them when it is installed in its own prefix $MJLAB_PREFIX, default /tmp/site_mjlab; $MJLAB_DEPS,
+# default /tmp/site, is the main prefix whose other packages it may use). Also: terrain (flat vs the chimney's meshes
+# and boxes), boxes (flat vs per-world boxes only), boxes_env (the climbing env and PPO on smooth and tiled boxes),
+# boxes_tiles (6 slabs, tiled walls), variants (the env step at 4096 worlds under settings the profile says may pay:
+# contact gap, solver iterations, boxes) and mjlab (only the walking task beside mjlab). Each writes a JSON file and
+# appends its table to OUTDIR/measurements.log; a failing step does not stop the others. On machines that may be
+# taken back mid-run, run the steps as separate commands.
 set -u
 out="${1:-${OUT:-measurements}}"
 shift || true
-steps="${*:-stand terrain env train}"
+steps="${*:-stand env train}"
 mkdir -p "$out"
 export PYTHONUNBUFFERED=1
 b="python -m kleiyn_newton.bench --steps 100 --repeats 3 --warmup 10"
@@ -20,10 +20,14 @@ b="python -m kleiyn_newton.bench --steps 100 --repeats 3 --warmup 10"
 # times it three ways)
 v="python -m kleiyn_newton.bench --steps 30 --repeats 2 --warmup 5"
 run() { echo "== $*" | tee -a "$out/measurements.log"; "$@" 2>&1 | tee -a "$out/measurements.log"; }
+# mjlab's Go1 flat task beside ours in the env and train steps, when it is installed in its own prefix
+mjlab_prefix="${MJLAB_PREFIX:-/tmp/site_mjlab}"
+m=""
+if [ -d "$mjlab_prefix/mjlab" ]; then m="--mjlab $mjlab_prefix --mjlab-deps ${MJLAB_DEPS:-/tmp/site}"; fi
 for step in $steps; do
     case "$step" in
     stand)  # raw physics of the standing robot on flat ground: the baseline of every other number (rerun per card)
-        run $b --worlds 1024 4096 16384 --json "$out/stand.json" ;;
+        run $b --worlds 1024 4096 8192 16384 --json "$out/stand.json" ;;
     terrain)  # flat ground vs the CGCL grid as meshes (Newton's pipeline): 100 meshes, or merged into one
         run $b --worlds 4096 --terrain flat climb_grid climb_grid_merged walk_grid --sim use_mujoco_contacts=false \
             --json "$out/terrain_newton.json"
@@ -53,10 +57,14 @@ for step in $steps; do
         # moving robots among boxes make more contacts than standing ones: what half the solver's iteration cap gains
         run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true --sim iterations=10 \
             --json "$out/env_boxes_iter10.json" ;;
-    env)  # the full environment step next to raw physics of the same scene
-        run $b --scenario env --task climb walk --worlds 4096 16384 --profile 5 --json "$out/env.json" ;;
-    train)  # PPO iterations of train.py
-        run python -m kleiyn_newton.bench --scenario train --task climb walk --worlds 4096 --iterations 5 \
+    env)  # the full environment step next to raw physics of the same scene (and mjlab's Go1 task, if installed);
+        # then where the time goes at 4096 worlds (eager steps, kernel by kernel)
+        # shellcheck disable=SC2086  # $m: words
+        run $b --scenario env --task climb walk --worlds 1024 4096 8192 16384 $m --json "$out/env.json"
+        run $v --scenario env --task climb walk --worlds 4096 --profile 5 --json "$out/env_profile.json" ;;
+    train)  # PPO iterations of train.py (and of mjlab's runner on its Go1 task, if installed)
+        # shellcheck disable=SC2086
+        run python -m kleiyn_newton.bench --scenario train --task climb walk --worlds 4096 --iterations 5 $m \
             --json "$out/train.json" ;;
     variants)  # candidates for the step's two large costs (docs/performance.md, "Where the time goes")
         run $v --scenario env --task climb walk --worlds 4096 --json "$out/env_gap5mm.json"
@@ -67,7 +75,7 @@ for step in $steps; do
         run $v --scenario env --task climb --worlds 4096 --sim contact_gap=0.02 --json "$out/env_gap2cm.json"
         run $v --scenario env --task climb --worlds 16384 --env terrain_boxes=true --json "$out/env_boxes_16384.json" ;;
     mjlab)  # our walking env step and training next to mjlab's Go1 flat velocity task, same world counts
-        m="--mjlab ${MJLAB_PREFIX:-/tmp/site_mjlab} --mjlab-deps ${MJLAB_DEPS:-/tmp/site}"
+        m="--mjlab $mjlab_prefix --mjlab-deps ${MJLAB_DEPS:-/tmp/site}"
         run $b --scenario env --task walk --worlds 4096 16384 $m --json "$out/mjlab_env.json"
         run python -m kleiyn_newton.bench --scenario train --task walk --worlds 4096 --iterations 5 $m \
             --json "$out/mjlab_train.json" ;;
