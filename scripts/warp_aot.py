@@ -37,6 +37,9 @@ WORKLOADS = [
     ["--scenario", "train", "--task", "climb", "--worlds", "2", "--iterations", "1", "--env", "waist=false",
      "terrain_boxes=true"],
     ["--worlds", "2", "--steps", "2", "--repeats", "1", "--warmup", "1", "--terrain", "climb_eval"],  # play.py's cells
+    # play.py's env: the climbing task on the chimney's meshes (training defaults to boxes)
+    ["--scenario", "env", "--task", "climb", "--worlds", "2", "--steps", "2", "--repeats", "1", "--warmup", "1",
+     "--env", "terrain_boxes=false"],
 ]
 
 
