@@ -131,7 +131,8 @@ def box_terrain(name: str) -> tuple[int, float] | None:
     head, *rest = name.split(":")
     if head != "climb_boxes":
         return None
-    usage = f"--terrain {name}: climb_boxes[:N[:TILE]] needs a whole number N >= 1 of slabs per arc and a tile size >= 0 m"
+    usage = (f"--terrain {name}: climb_boxes[:N[:TILE]] needs a whole number N >= 1 of slabs per arc and a tile "
+             "size >= 0 m")
     if len(rest) > 2 or (rest and not (rest[0].isdigit() and int(rest[0]) >= 1)):
         raise ValueError(usage)
     try:
