@@ -5,8 +5,8 @@
 # flat task beside them when it is installed in its own prefix $MJLAB_PREFIX, default /tmp/site_mjlab; $MJLAB_DEPS,
 # default /tmp/site, is the main prefix whose other packages it may use). Also: terrain (flat vs the chimney's meshes
 # and boxes), boxes (flat vs per-world boxes only), boxes_env (the climbing env and PPO on smooth and tiled boxes),
-# boxes_tiles (6 slabs, tiled walls), variants (the env step at 4096 worlds under settings the profile says may pay:
-# contact gap, solver iterations, boxes) and mjlab (only the walking task beside mjlab). Each writes a JSON file and
+# boxes_tiles (6 slabs, tiled walls), variants (the env step on the meshes at 4096 worlds under settings the
+# profile said may pay: contact gap, solver iterations; the default boxes at 16384) and mjlab (only the walking task beside mjlab). Each writes a JSON file and
 # appends its table to OUTDIR/measurements.log; a failing step does not stop the others. On machines that may be
 # taken back mid-run, run the steps as separate commands.
 set -u
@@ -46,17 +46,20 @@ for step in $steps; do
         run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true terrain_box_arc_segments=6 \
             --profile 3 --json "$out/env_boxes_arc6.json" ;;
     boxes_env)  # whether the boxes can become the climbing terrain: the env step on smooth and tiled (rough) boxes
-        # at 4096 worlds, and PPO on the tiled ones (what training would run on)
-        run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true --json "$out/env_boxes.json"
-        run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true terrain_box_tile=0.5 \
+        # at 4096 worlds, and PPO on the tiled ones (what training would run on); the rows of docs/performance.md
+        # (measured with evenly spaced chords, before cell_boxes spaced them closer near the floor)
+        e="--env terrain_boxes=true"
+        run $v --scenario env --task climb --worlds 4096 $e terrain_box_tile=0 terrain_box_arc_segments=12 \
+            --json "$out/env_boxes.json"
+        run $v --scenario env --task climb --worlds 4096 $e terrain_box_tile=0.5 terrain_box_arc_segments=12 \
             --json "$out/env_boxes_tiled.json"
-        run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true terrain_box_tile=0.5 \
-            terrain_box_arc_segments=6 --json "$out/env_boxes_tiled_arc6.json"
+        run $v --scenario env --task climb --worlds 4096 $e terrain_box_tile=0.5 terrain_box_arc_segments=6 \
+            --json "$out/env_boxes_tiled_arc6.json"
         run python -m kleiyn_newton.bench --scenario train --task climb --worlds 4096 --iterations 5 \
-            --env terrain_boxes=true terrain_box_tile=0.5 --json "$out/train_boxes_tiled.json"
+            $e terrain_box_tile=0.5 terrain_box_arc_segments=12 --json "$out/train_boxes_tiled.json"
         # moving robots among boxes make more contacts than standing ones: what half the solver's iteration cap gains
-        run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true --sim iterations=10 \
-            --json "$out/env_boxes_iter10.json" ;;
+        run $v --scenario env --task climb --worlds 4096 $e terrain_box_tile=0 terrain_box_arc_segments=12 \
+            --sim iterations=10 --json "$out/env_boxes_iter10.json" ;;
     env)  # the full environment step next to raw physics of the same scene (and mjlab's Go1 task, if installed);
         # then where the time goes at 4096 worlds (eager steps, kernel by kernel)
         # shellcheck disable=SC2086  # $m: words
@@ -66,19 +69,21 @@ for step in $steps; do
         # shellcheck disable=SC2086
         run python -m kleiyn_newton.bench --scenario train --task climb walk --worlds 4096 --iterations 5 $m \
             --json "$out/train.json" ;;
-    variants)  # candidates for the step's two large costs (docs/performance.md, "Where the time goes")
-        run $v --scenario env --task climb walk --worlds 4096 --json "$out/env_gap5mm.json"
-        run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true --json "$out/env_boxes.json"
-        run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true terrain_box_tile=0.5 \
-            --json "$out/env_boxes_tiled.json"
-        run $v --scenario env --task climb walk --worlds 4096 --sim iterations=10 --json "$out/env_iter10.json"
-        run $v --scenario env --task climb --worlds 4096 --sim contact_gap=0.02 --json "$out/env_gap2cm.json"
-        run $v --scenario env --task climb --worlds 16384 --env terrain_boxes=true --json "$out/env_boxes_16384.json" ;;
+    variants)  # candidates for the meshes' two large costs (docs/performance.md, "Where the time goes"; the climbing
+        # env on meshes, as it was then)
+        run $v --scenario env --task climb walk --worlds 4096 --env terrain_boxes=false --json "$out/env_gap5mm.json"
+        run $v --scenario env --task climb walk --worlds 4096 --env terrain_boxes=false --sim iterations=10 \
+            --json "$out/env_iter10.json"
+        run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=false --sim contact_gap=0.02 \
+            --json "$out/env_gap2cm.json"
+        # the climbing env's default boxes at 16384 worlds
+        run $v --scenario env --task climb --worlds 16384 --json "$out/env_boxes_16384.json" ;;
     mjlab)  # our walking env step and training next to mjlab's Go1 flat velocity task, same world counts
         m="--mjlab $mjlab_prefix --mjlab-deps ${MJLAB_DEPS:-/tmp/site}"
         run $b --scenario env --task walk --worlds 4096 16384 $m --json "$out/mjlab_env.json"
         run python -m kleiyn_newton.bench --scenario train --task walk --worlds 4096 --iterations 5 $m \
             --json "$out/mjlab_train.json" ;;
-    *) echo "unknown step $step (stand, terrain, boxes, boxes_tiles, boxes_env, env, train, variants, mjlab)" >&2; exit 2 ;;
+    *) echo "unknown step $step (stand, terrain, boxes, boxes_tiles, boxes_env, env, train, variants, mjlab)" >&2
+       exit 2 ;;
     esac
 done
