@@ -3,12 +3,12 @@
 #   bash scripts/gpu_measurements.sh OUTDIR [STEP ...]     (OUTDIR defaults to $OUT, else ./measurements)
 # STEPs (default: stand env train, the table of docs/performance.md: 1024-16384 worlds, both tasks, and mjlab's Go1
 # flat task beside them when it is installed in its own prefix $MJLAB_PREFIX, default /tmp/site_mjlab; $MJLAB_DEPS,
-# default /tmp/site, is the main prefix whose other packages it may use). Also: terrain (flat vs the chimney's meshes
-# and boxes), boxes (flat vs per-world boxes only), boxes_env (the climbing env and PPO on smooth and tiled boxes),
-# boxes_tiles (6 slabs, tiled walls), variants (the env step on the meshes at 4096 worlds under settings the
-# profile said may pay: contact gap, solver iterations; the default boxes at 16384) and mjlab (only the walking task beside mjlab). Each writes a JSON file and
-# appends its table to OUTDIR/measurements.log; a failing step does not stop the others. On machines that may be
-# taken back mid-run, run the steps as separate commands.
+# default /tmp/site, is the main prefix whose other packages it may use). Also: terrain (flat vs the chimney's
+# meshes and boxes), boxes (flat vs per-world boxes only), boxes_env (the climbing env and PPO on smooth and tiled
+# boxes), boxes_tiles (6 slabs, tiled walls), variants (the env step on the meshes at 4096 worlds under settings the
+# profile said may pay: contact gap, solver iterations; the default boxes at 16384) and mjlab (only the walking task
+# beside mjlab). Each writes a JSON file and appends its table to OUTDIR/measurements.log; a failing step does not
+# stop the others. On machines that may be taken back mid-run, run the steps as separate commands.
 set -u
 out="${1:-${OUT:-measurements}}"
 shift || true
