@@ -91,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     duration = args.duration or (10.0 if task == "climb" else 8.0)
     steps = round(duration / train_env.sim.control_dt)
-    results, groups = [], []
+    results, groups, loads = [], [], []
     runner = record_cfg = None
     if task == "climb":
         widths, speeds = args.wall_width or [0.90], args.vz or [0.5]
@@ -104,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
             env, runner, trace = ev.climb_condition(
                 ckpt, train_env, train_cfg, width, values, num_envs=args.num_envs, duration=duration, device=device,
                 seed=args.seed, wall_length=args.wall_length, radius=args.radius, roughness=args.roughness,
-                disturbances=args.disturbances, cache=CACHE_DIR)
+                disturbances=args.disturbances, torques=True, cache=CACHE_DIR)
             cfg = env.cfg
         else:
             n = args.num_envs * len(values)
@@ -119,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
             per_world = np.repeat(np.asarray(values, dtype=np.float32), args.num_envs)
             full_cmd = np.c_[per_world, np.zeros((n, 2), dtype=np.float32)]
             ev.set_commands(env, full_cmd)
-            trace = ev.rollout(env, policy, steps)
+            trace = ev.rollout(env, policy, steps, torques=True)
         for k, v in enumerate(values):
             rows = np.arange(k * args.num_envs, (k + 1) * args.num_envs)
             if task == "climb":
@@ -131,15 +131,23 @@ def main(argv: list[str] | None = None) -> int:
                 metrics = ev.walk_metrics(trace, rows, full_cmd)
                 cond = {"task": task, "vx_ref_mps": v, "duration_s": duration}
                 groups.append((f"v_x {v:.2f} m/s", trace, rows, full_cmd))
-            results.append({**cond, **metrics})
+            load = ev.joint_load(trace, rows)
+            results.append({**cond, **metrics, "hardest_joint": max(load, key=lambda j: load[j]["mean_over_rated"])})
+            loads.append(load)
         if record_cfg is None:
             record_cfg = cfg
     # -- outputs --
     plot = ev.plot_climb(groups, out / "climb.png") if task == "climb" else ev.plot_walk(groups, out / "walk.png")
-    ev.write_json(out / "metrics.json", results)
+    with_load = [{**r, "joint_load": load} for r, load in zip(results, loads)]
+    ev.write_json(out / "metrics.json", with_load)
     if args.metrics_json:
-        ev.write_json(Path(args.metrics_json), results)
+        ev.write_json(Path(args.metrics_json), with_load)
     _print_table(results)
+    for (label, *_), r, load in zip(groups, results, loads):
+        j = load[r["hardest_joint"]]
+        print(f"{label}: hardest-working motor {r['hardest_joint']}, mean |tau| {j['mean_nm']:.1f} N m = "
+              f"{j['mean_over_rated']:.2f} x rated, {100 * j['share_at_peak']:.0f} % of steps at 95 % of peak "
+              "(every joint: metrics.json)")
     print(f"plots: {plot}")
     print(f"metrics: {out / 'metrics.json'}")
     if not args.no_record or args.video:

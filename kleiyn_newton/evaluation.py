@@ -167,6 +167,23 @@ def torque_stats(tr: dict, rows: np.ndarray) -> dict[str, np.ndarray]:
     return {"mean": mag.mean(axis=0), "peak": mag.max(axis=0)}
 
 
+def joint_load(tr: dict, rows: np.ndarray, joints=None) -> dict[str, dict]:
+    """Per joint, how hard its motor works over the episodes' steps (the real robot's motors overheated, paper):
+    mean and peak |tau| [N m], the mean over the motor's rated (continuous) torque, and the share of steps at 95 % of
+    its peak torque or more. ``joints``: the actuated joints of the spec, in torque order (default robot.SPEC's)."""
+    from kleiyn_newton import robot  # noqa: PLC0415
+
+    joints = joints or robot.SPEC.actuated_joints
+    stats = torque_stats(tr, rows)
+    mag = np.abs(tr["tau"][:, rows])[tr["alive"][:, rows]]  # (alive steps, joints)
+    out = {}
+    for k, j in enumerate(joints):
+        out[j.name] = {"mean_nm": float(stats["mean"][k]), "peak_nm": float(stats["peak"][k]),
+                       "mean_over_rated": float(stats["mean"][k] / j.motor.rated_torque),
+                       "share_at_peak": float(np.mean(mag[:, k] >= 0.95 * j.motor.peak_torque))}
+    return out
+
+
 def climb_metrics(tr: dict, rows: np.ndarray) -> dict:
     """The paper's climbing metrics over the worlds in ``rows``."""
     dt, h = tr["dt"], tr["success_height"]

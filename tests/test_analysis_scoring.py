@@ -37,6 +37,23 @@ def test_torque_stats_are_mean_and_peak_of_magnitudes_per_joint():
     np.testing.assert_allclose(stats["peak"], [3.0, 4.0])
 
 
+def test_joint_load_against_each_motors_ratings():
+    """Mean and peak |tau| per joint as torque_stats, over the motor's rated torque, and the share of the episodes'
+    steps at 95 % of its peak or more (world 0's masked steps, 50 N m, must not count)."""
+    from kleiyn_newton.robot import Joint, Motor
+
+    tr = _trace()
+    motor = Motor(name="m", gear_ratio=10.0, peak_torque=4.0, rated_torque=2.0, no_load_speed=10.0, armature=0.0)
+    joints = [Joint(name="a", parent="p", child="c", origin=(0, 0, 0), axis="y", motor=motor),
+              Joint(name="b", parent="p", child="c", origin=(0, 0, 0), axis="y", motor=motor)]
+    load = ev.joint_load(tr, np.array([0, 1]), joints)
+    # alive |tau|: joint a: 1, 3, 0, 2, 1, 1; joint b: 2, 1, 4, 0, 1, 1; at peak: |tau| >= 3.8
+    assert load["a"] == pytest.approx({"mean_nm": 8 / 6, "peak_nm": 3.0, "mean_over_rated": 8 / 12,
+                                       "share_at_peak": 0.0})
+    assert load["b"] == pytest.approx({"mean_nm": 9 / 6, "peak_nm": 4.0, "mean_over_rated": 9 / 12,
+                                       "share_at_peak": 1 / 6})
+
+
 def test_climb_metrics_by_hand():
     tr = _trace()
     m = ev.climb_metrics(tr, np.array([0, 1]))

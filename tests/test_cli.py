@@ -80,6 +80,11 @@ def test_play_writes_metrics_plots_recording_and_a_matching_export(trained, tmp_
         argv += ["--vx", "0.5"]
     assert play.main(argv) == 0
     metrics = json.loads((tmp_path / "m.json").read_text())
+    from kleiyn_newton import robot
+
+    load = metrics[0]["joint_load"]  # every motor's load, the hardest-working one named
+    assert list(load) == list(robot.JOINT_NAMES) and metrics[0]["hardest_joint"] in load
+    assert all(0 <= j["mean_nm"] <= j["peak_nm"] and 0 <= j["share_at_peak"] <= 1 for j in load.values())
     if task == "climb":
         assert [m["vz_ref_mps"] for m in metrics] == [0.3, 0.5]
         for key in ("max_height_m", "time_to_3m_s", "mean_climb_speed_mps", "tracking_score", "success_rate",
