@@ -51,6 +51,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-record", action="store_true", help="skip the USD recording")
     p.add_argument("--video", action="store_true", help="also render rollout.mp4 (needs headless OpenGL)")
     p.add_argument("--export", choices=["onnx", "jit"], default=None, help="export the actor")
+    p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
+                   help="evaluate under other settings than the run's: env.<field>=VALUE as train.py --set (e.g. "
+                        "env.sim.iterations=10, env.randomization.foot_friction=(0.6,0.6)); the evaluation's own "
+                        "terrain, commands, duration and disturbances still apply")
     return p
 
 
@@ -84,6 +88,9 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"checkpoint {ckpt} is a {train_env.task!r} policy, not {task!r}")
     if args.no_waist is not None:
         train_env.waist = not args.no_waist
+    if any(not item.startswith("env.") for item in args.set):
+        raise UserError("play.py --set takes env.<field>=VALUE items (the policy's train.* settings are fixed)")
+    tr.apply_overrides(train_env, train_cfg, args.set)
     device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
     out = Path(args.out) if args.out else ckpt.parent / "play" / time.strftime("%Y-%m-%d_%H-%M-%S")
     if out.exists() and any(out.iterdir()):

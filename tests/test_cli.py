@@ -73,7 +73,8 @@ def test_play_writes_metrics_plots_recording_and_a_matching_export(trained, tmp_
     task, run, _ = trained
     out = tmp_path / "play"
     argv = ["--checkpoint", str(run), "--num-envs", "2", "--duration", "0.4", "--device", "cpu",
-            "--out", str(out), "--metrics-json", str(tmp_path / "m.json"), "--export", "onnx"]
+            "--out", str(out), "--metrics-json", str(tmp_path / "m.json"), "--export", "onnx",
+            "--set", "env.sim.iterations=10"]  # evaluated under another solver cap than it trained with
     if task == "climb":
         argv += ["--wall-width", "0.9", "--vz", "0.3", "0.5"]
     else:
@@ -152,6 +153,7 @@ def test_bad_input_gets_one_line_errors(trained, tmp_path):
     _one_line_error(_cli("play.py", "--checkpoint", str(run), "--num-envs", "0"), "--num-envs")
     _one_line_error(_cli("play.py", "--checkpoint", str(run), "--radius", "-0.1"), "--radius")
     _one_line_error(_cli("play.py", "--checkpoint", str(run), "--roughness", "0.5"), "--roughness")
+    _one_line_error(_cli("play.py", "--checkpoint", str(run), "--set", "train.algorithm.gamma=0.9"), "env.<field>")
     _one_line_error(_cli("train.py", "--resume", str(tmp_path / "missing")), "not found")
     if task == "walk":
         # A walking policy (35 actor inputs) cannot drive the climbing task (33): refused before any rollout.
