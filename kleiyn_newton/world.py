@@ -52,7 +52,11 @@ class SimConfig:
     cone: str = "elliptic"
     impratio: float = 100.0
     integrator: str = "implicitfast"
-    iterations: int = 20
+    # The solver's iteration cap, mjlab's. A batched solve runs until its slowest world converges: climbing robots
+    # average 1.8 iterations but the slowest of 4096 needs 15-17, and capping at 10 ran the climbing step 28 % faster
+    # on an H100 (docs/performance.md). At 10 the bracing test still holds, and the GPU chunk-2 policy climbed the
+    # first curriculum level as at 20 (play.py --set env.sim.iterations=10: docs/training.md).
+    iterations: int = 10
     ls_iterations: int = 20
     nconmax: int | None = 256  # contacts per world (a robot lying crumpled on a rough mesh wall: ~160)
     njmax: int | None = 256  # constraint rows per world

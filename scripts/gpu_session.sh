@@ -56,6 +56,8 @@ echo "training for $minutes minutes"
 # bounded action noise with a floor (GPU chunk 2: without one it shrank to 0.036 and exploration stopped)
 s="train.actor.distribution_cfg.init_std=0.5 train.algorithm.entropy_coef=0.001"
 s="$s train.actor.distribution_cfg.std_range=(0.25,1e6)"
+# the solver cap of 10 (the default for new runs since; runs saved before ran at 20): 28 % faster climbing steps
+s="$s env.sim.iterations=10"
 r="env.penalty_ramp_steps=12000 env.penalty_ramp_start=0.1"
 climb="${CLIMB_RUN:-boxes_lowstd_ramp}" walk="${WALK_RUN:-lowstd_ramp}"
 # shellcheck disable=SC2086  # the --set items are words
