@@ -54,7 +54,7 @@ class SimConfig:
     integrator: str = "implicitfast"
     # The solver's iteration cap, mjlab's. A batched solve runs until its slowest world converges: climbing robots
     # average 1.8 iterations but the slowest of 4096 needs 15-17, and capping at 10 ran the climbing step 28 % faster
-    # on an H100 (docs/performance.md). At 10 the bracing test still holds, and the GPU chunk-2 policy climbed the
+    # on an H100 (docs/performance.md). At 10 the bracing test still holds, and the GPU chunk-2 policy behaved on the
     # first curriculum level as at 20 (play.py --set env.sim.iterations=10: docs/training.md).
     iterations: int = 10
     ls_iterations: int = 20
