@@ -184,6 +184,8 @@ class _Buffers:
         self.has_episode = z(n)
         self.level = z(n, dtype=int)
         self.cell = z(n, dtype=int)
+        self.braced = z(n, dtype=int)  # this episode started braced on the walls (climb: braced_start_share)
+        self.start_z = z(n)  # the waist's height at this episode's start
         self.foot_friction = z(n, ks.NUM_FEET)
         self.policy = z(n, num_policy)
         self.critic = z(n, CRITIC_DIM)
@@ -215,6 +217,15 @@ class KleiynEnv(VecEnv):
         t = self.table
         if not np.array_equal(t.level * t.num_columns + t.column, np.arange(t.num_cells)):
             raise ValueError(f"terrain {t.name}: cells must be stored level-major")
+        share = getattr(cfg, "braced_start_share", 0.0)
+        if not 0.0 <= share <= 1.0:
+            raise ValueError(f"braced_start_share must be within 0..1, got {share}")
+        if share > 0:
+            lo, hi = cfg.braced_start_height
+            lowest = ChimneyCell().arc_height + robot.BRACE_DROP + robot.FOOT_RADIUS  # feet above the arcs
+            if not lowest <= lo <= hi < cfg.success_height:
+                raise ValueError(f"braced_start_height must be ordered within {lowest:.2f}..{cfg.success_height} m "
+                                 f"(feet on the vertical walls, below success), got {cfg.braced_start_height}")
         rng = np.random.default_rng(cfg.seed)
         level0 = min(max(cfg.curriculum.start_level, 0), t.num_levels - 1)
         cells = level0 * t.num_columns + rng.integers(0, t.num_columns, n)
@@ -304,6 +315,9 @@ class KleiynEnv(VecEnv):
         self.c_cell_wall_half = arr(walls)
         spawn = self.world.spawn_joint_q(**t.spawn(np.arange(t.num_cells)))
         self.c_cell_spawn_q = wp.array(spawn.astype(np.float32), dtype=float)
+        braced, can_brace = self._braced_stances(spawn)
+        self.c_cell_braced_q = wp.array(braced.astype(np.float32), dtype=float)
+        self.c_cell_can_brace = wp.array(can_brace.astype(np.int32), dtype=int)
         self.c_body_com = self.world.model.body_com
         if self._cell_boxes is not None:
             self.c_cell_box_xform = wp.array(box_poses(self._cell_boxes).astype(np.float32), dtype=wp.transform)
@@ -394,6 +408,21 @@ class KleiynEnv(VecEnv):
         self._robot_state(0)
         self._observations()
 
+    def _braced_stances(self, spawn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per cell, the braced stance of braced starts (waist height set at reset) and whether the cell allows one:
+        a chimney whose straight torso fits (no spawn fold) and whose walls the legs reach."""
+        t = self.table
+        q, ok = spawn.copy(), np.zeros(t.num_cells, dtype=bool)
+        if "width" not in t.params:
+            return q, ok
+        for c in range(t.num_cells):
+            try:
+                q[c] = self.world.braced_joint_q(t.origins[c : c + 1], t.params["width"][c : c + 1])[0]
+            except ValueError:  # walls out of the legs' reach
+                continue
+            ok[c] = t.params["spawn_fold"][c] == 0
+        return q, ok
+
     def _step_graph(self):
         """Everything of one control step, on the device (captured as one graph)."""
         cfg, w, b, idx, n = self.cfg, self.world, self.buf, self.index, self.num_envs
@@ -421,7 +450,7 @@ class KleiynEnv(VecEnv):
         self._rewards(contact_force)
         wp.launch(ke.finish_episodes, dim=n, inputs=[
             b.reset, b.episode_sums, len(self.terms), b.episode_length, self.step_dt, b.success, b.fell,
-            b.time_out, b.invalid, b.max_height, b.spawn_height, b.base_pos, b.level, b.last_episode,
+            b.time_out, b.invalid, b.max_height, b.spawn_height, b.base_pos, b.level, b.braced, b.last_episode,
             b.has_episode])
         self._curriculum()
         wp.copy(b.last_actions, b.clipped)
@@ -442,18 +471,23 @@ class KleiynEnv(VecEnv):
         wp.launch(ke.update_curriculum, dim=self.num_envs, inputs=[
             b.reset, ke.CURRICULUM_MODES[cur.mode], int(self._walk), b.success, b.invalid, b.max_height,
             b.base_pos, b.command, b.episode_length, self.step_dt, promote, demote, b.global_step,
-            max(1, cur.schedule_steps), self.table.num_levels, self.table.num_columns, cfg.seed, b.level, b.cell])
+            max(1, cur.schedule_steps), self.table.num_levels, self.table.num_columns, cfg.seed, b.braced, b.level,
+            b.cell])
 
     def _reset_masked(self):
         """Reset the worlds in ``buf.reset`` (and only those) to their cell's spawn pose, keeping the solver
         consistent: forward kinematics and SolverMuJoCo's per-world buffers for the same mask."""
-        w, b, idx, n = self.world, self.buf, self.index, self.num_envs
+        cfg, w, b, idx, n = self.cfg, self.world, self.buf, self.index, self.num_envs
+        lo, hi = getattr(cfg, "braced_start_height", (0.0, 0.0))
+        wp.launch(ke.draw_starts, dim=n, inputs=[
+            b.reset, b.cell, self.c_cell_origin, self.c_cell_can_brace, getattr(cfg, "braced_start_share", 0.0),
+            lo, hi, robot.STANDING_HEIGHT, cfg.seed, b.global_step, b.braced, b.start_z])
         wp.launch(ke.reset_state, dim=(n, max(idx.coords_per_world, idx.dofs_per_world)), inputs=[
-            b.reset, b.cell, self.c_cell_spawn_q, idx.coords_per_world, idx.dofs_per_world, w.state_0.joint_q,
-            w.state_0.joint_qd])
+            b.reset, b.cell, self.c_cell_spawn_q, b.braced, self.c_cell_braced_q, b.start_z, idx.coords_per_world,
+            idx.dofs_per_world, w.state_0.joint_q, w.state_0.joint_qd])
         wp.launch(ke.reset_buffers, dim=n, inputs=[
-            b.reset, b.cell, self.c_cell_origin, self.num_actions, b.episode_length, b.max_height,
-            b.spawn_height, b.last_actions, b.air_time])
+            b.reset, b.start_z, self.num_actions, b.episode_length, b.max_height, b.spawn_height, b.last_actions,
+            b.air_time])
         newton.eval_fk(w.model, w.state_0.joint_q, w.state_0.joint_qd, w.state_0, mask=b.reset)
         w.solver.reset(w.state_0, world_mask=b.reset_world_mask, flags=newton.StateFlags.NONE)
         if self._cell_boxes is not None:  # the new cell's walls; MuJoCo's geoms follow (a kernel over all of them)

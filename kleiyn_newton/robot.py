@@ -211,6 +211,17 @@ def leg_ik(back: float, drop: float) -> tuple[float, float]:
     return hip, -knee
 
 
+# A braced stance between vertical walls: each foot this far below its hip (near the torque model's curve C, about
+# 10 N m per leg for 0.10-0.20 m from hip to wall: docs/results.md), reaching out along the body to its wall.
+BRACE_DROP = 0.22  # [m]
+
+
+def braced_leg_angles(gap: float) -> tuple[float, float]:
+    """Hip and knee angles of a front leg (collar at zero; hind legs negated) whose foot touches its wall of a chimney
+    ``gap`` wide, BRACE_DROP below the hip, with the torso straight and centred between the walls."""
+    return leg_ik(-(gap / 2.0 - FOOT_RADIUS - HIP_X), BRACE_DROP)
+
+
 def standing_leg_angles(height: float = STANDING_HEIGHT) -> tuple[float, float]:
     """The default stance: each foot straight below its hip, the waist (level with the hips) at ``height``."""
     return leg_ik(0.0, height - FOOT_RADIUS)

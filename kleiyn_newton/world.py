@@ -365,6 +365,21 @@ class World:
                 q[w, RobotIndex.ROOT_COORDS + idx.joint(name)] = pose[name]
         return q
 
+    def braced_joint_q(self, origins: np.ndarray, gaps: np.ndarray) -> np.ndarray:
+        """Coordinates (worlds x coords) of a braced stance at ``origins`` (the waist's position): level, torso
+        straight, every foot touching its wall of a chimney ``gaps`` wide (robot.braced_leg_angles)."""
+        idx = self.index
+        q = np.zeros((len(origins), idx.coords_per_world))
+        q[:, :3] = origins
+        q[:, 6] = 1.0  # identity orientation, xyzw
+        for w, gap in enumerate(gaps):
+            hip, knee = spec_mod.braced_leg_angles(float(gap))
+            for leg in spec_mod.LEGS:
+                sx = spec_mod.LEG_SIGNS[leg][0]
+                q[w, RobotIndex.ROOT_COORDS + idx.joint(f"{leg}_hip")] = sx * hip
+                q[w, RobotIndex.ROOT_COORDS + idx.joint(f"{leg}_knee")] = sx * knee
+        return q
+
     # -- stepping ----------------------------------------------------------------------------------------------
     def simulate(self, substep=None) -> None:
         """One control period of physics: ``substeps`` solver steps, eagerly. ``substep()``, if given, runs before

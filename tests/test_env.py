@@ -654,3 +654,61 @@ def test_bad_configs():
         KleiynEnv(make_config("walk", num_envs=1, rewards={"flying": 1.0}), "cpu")
     with pytest.raises(FileNotFoundError, match="terrain"):
         KleiynEnv(make_config("walk", num_envs=1, terrain="/nope.usdc"), "cpu")
+
+
+def test_braced_starts_put_the_robot_on_the_walls_of_its_cell(small_climb_terrain):
+    """braced_start_share = 1: every reset world starts level with its waist at a height drawn from the range above
+    its cell's floor, every foot centre one foot radius inside its wall (walls from the cell table), above the arcs.
+    (That such a stance holds under pressing PD targets: test_world's bracing test.)"""
+    env = KleiynEnv(climb_config(small_climb_terrain, braced_start_share=1.0, braced_start_height=(1.4, 1.6)), "cpu")
+    t, b, w = env.table, env.buf, env.world
+    env._restart_all()
+    cells = b.cell.numpy()
+    assert np.all(b.braced.numpy() == 1)
+    floor = t.origins[cells, 2] - robot.STANDING_HEIGHT
+    q, bq = w.joint_q(), w.body_q()
+    height = q[:, 2] - floor
+    assert np.all((height >= 1.4) & (height <= 1.6)) and np.ptp(height) > 0  # drawn per world
+    assert np.allclose(q[:, 3:7], [0.0, 0.0, 0.0, 1.0])  # level
+    np.testing.assert_allclose(b.spawn_height.numpy(), q[:, 2], atol=1e-6)  # climbing is counted from there
+    for i, c in enumerate(cells):
+        half = t.params["width"][c] / 2
+        for leg, body in zip(robot.LEGS, env.index.foot_bodies):
+            x, _, z = bq[i, body, :3]
+            wall = t.origins[c, 0] + robot.LEG_SIGNS[leg][0] * half  # the front feet on the +x wall
+            assert abs(abs(x - wall) - robot.FOOT_RADIUS) < 0.01, (leg, x, wall)
+            assert z - floor[i] > T.ChimneyCell().arc_height  # on the vertical wall, above the arc
+    for _ in range(10):  # the policy's first steps from there: a valid simulation (zero actions let it drop)
+        obs, *_ = env.step(torch.zeros(N, env.num_actions))
+    assert torch.isfinite(obs["policy"]).all() and int(env._invalid_total) == 0
+    with pytest.raises(ValueError, match="braced_start_height"):
+        KleiynEnv(climb_config(small_climb_terrain, braced_start_share=0.5, braced_start_height=(0.6, 1.0)), "cpu")
+    with pytest.raises(ValueError, match="braced_start_share"):
+        KleiynEnv(climb_config(small_climb_terrain, braced_start_share=1.5), "cpu")
+
+
+def test_episodes_from_braced_starts_leave_the_curriculum_and_the_logs_alone():
+    """The two kernels at a reset, by hand: two worlds end a successful episode (a success promotes), one of them
+    from a braced start. That one keeps its level and its last logged episode; both clear their reward sums."""
+    from kleiyn_newton.kernels import episodes as ke
+
+    n, terms = 2, 3
+    a = lambda v, dtype=float: wp.array(np.asarray(v), dtype=dtype, device="cpu")  # noqa: E731
+    reset, braced = a([True, True], wp.bool), a([1, 0], int)
+    sums = a(np.ones((n, terms)))
+    last = a(np.full((n, terms + len(ke.EPISODE_STATS)), -7.0))
+    has = a([0.0, 0.0])
+    ones, zeros = a([1, 1], int), a([0, 0], int)
+    wp.launch(ke.finish_episodes, dim=n, device="cpu", inputs=[
+        reset, sums, terms, a([50, 50], int), 0.02, ones, zeros, zeros, zeros, a([2.5, 2.5]), a([0.4, 0.4]),
+        a(np.zeros((n, 3)), wp.vec3), a([1, 1], int), braced, last, has])
+    np.testing.assert_array_equal(sums.numpy(), 0.0)
+    np.testing.assert_array_equal(has.numpy(), [0.0, 1.0])
+    np.testing.assert_array_equal(last.numpy()[0], -7.0)  # the braced world's last floor episode stays
+    np.testing.assert_allclose(last.numpy()[1, :terms], 1.0 / (50 * 0.02))  # per second
+    level, cell = a([1, 1], int), a([4, 4], int)
+    wp.launch(ke.update_curriculum, dim=n, device="cpu", inputs=[
+        reset, 0, 0, ones, zeros, a([2.5, 2.5]), a(np.zeros((n, 3)), wp.vec3), a(np.zeros((n, 3))), a([50, 50], int),
+        0.02, 2.0, 0.8, a([0], int), 1000, 3, 2, 0, braced, level, cell])
+    np.testing.assert_array_equal(level.numpy(), [1, 2])
+    assert cell.numpy()[0] // 2 == 1 and cell.numpy()[1] // 2 == 2  # level-major cells, 2 columns

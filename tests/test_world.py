@@ -205,7 +205,7 @@ def test_feet_pressed_on_the_walls_hold_the_robot_up_and_feet_short_of_them_do_n
     idx = world.index
     coord = lambda name: RobotIndex.ROOT_COORDS + idx.joint(name)  # noqa: E731
     reach = p["width"][cell] / 2 - robot.FOOT_RADIUS - robot.HIP_X  # hip to wall along x, less the foot's radius
-    drop = 0.22  # hip above the foot
+    drop = robot.BRACE_DROP  # hip above the foot
     q = world.model.joint_q.numpy().reshape(2, -1)
     q[:, 3:7] = (0.0, 0.0, 0.0, 1.0)
     target = q.copy()

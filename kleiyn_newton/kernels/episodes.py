@@ -95,18 +95,23 @@ def finish_episodes(
     spawn_height: wp.array[float],
     base_pos: wp.array[wp.vec3],
     level: wp.array[int],
+    braced: wp.array[int],
     last_episode: wp.array2d[float],
     has_episode: wp.array[float],
 ):
     """Move a finishing world's episode into ``last_episode`` (reward terms per second, then EPISODE_STATS) and
-    clear its sums. Logs average the last finished episode of every world that has one: no host sync needed."""
+    clear its sums. Logs average the last finished episode of every world that has one: no host sync needed. An
+    episode from a braced start is not logged (its world keeps showing its last one from the floor)."""
     w = wp.tid()
     if not reset[w]:
         return
     seconds = wp.max(float(episode_length[w]) * dt, dt)
     for k in range(num_terms):
-        last_episode[w, k] = episode_sums[w, k] / seconds
+        if braced[w] == 0:
+            last_episode[w, k] = episode_sums[w, k] / seconds
         episode_sums[w, k] = 0.0
+    if braced[w] != 0:
+        return
     p = base_pos[w]
     climbed = wp.max(max_height[w] - spawn_height[w], 0.0)
     c = num_terms  # EPISODE_STATS, in order
@@ -141,6 +146,7 @@ def update_curriculum(
     num_levels: int,
     num_columns: int,
     seed: int,
+    braced: wp.array[int],
     level: wp.array[int],
     cell: wp.array[int],
 ):
@@ -148,12 +154,13 @@ def update_curriculum(
 
     Climb (adaptive): promoted after a success or after the waist reached ``promote_at`` metres, demoted when it never
     got above ``demote_below``. Walk: promoted after walking ``promote_at`` metres from the cell centre, demoted after
-    covering less than ``demote_below`` times the commanded distance. The column is drawn at random."""
+    covering less than ``demote_below`` times the commanded distance; an episode from a braced start keeps the
+    level. The column is drawn at random."""
     w = wp.tid()
     if not reset[w]:
         return
     lv = level[w]
-    if mode == 0 and invalid[w] == 0:
+    if mode == 0 and invalid[w] == 0 and braced[w] == 0:
         if task_walk != 0:
             p = base_pos[w]
             walked = wp.sqrt(p[0] * p[0] + p[1] * p[1])
@@ -180,21 +187,62 @@ def update_curriculum(
 
 
 @wp.kernel
+def draw_starts(
+    reset: wp.array[wp.bool],
+    cell: wp.array[int],
+    cell_origin: wp.array[wp.vec3],
+    cell_can_brace: wp.array[int],
+    share: float,
+    height_lo: float,
+    height_hi: float,
+    standing_height: float,
+    seed: int,
+    global_step: wp.array[int],
+    braced: wp.array[int],
+    start_z: wp.array[float],
+):
+    """A reset world's start: braced on the walls with probability ``share`` (where its cell allows), the waist
+    drawn in [height_lo, height_hi] above the floor; else standing on the floor at its cell's origin."""
+    w = wp.tid()
+    if not reset[w]:
+        return
+    rng = wp.rand_init(seed + 104729, w + 7919 * global_step[0])
+    u = wp.randf(rng)
+    h = wp.randf(rng, height_lo, height_hi)
+    z = cell_origin[cell[w]][2]
+    if u < share and cell_can_brace[cell[w]] != 0:
+        braced[w] = 1
+        start_z[w] = z - standing_height + h
+    else:
+        braced[w] = 0
+        start_z[w] = z
+
+
+@wp.kernel
 def reset_state(
     reset: wp.array[wp.bool],
     cell: wp.array[int],
     cell_spawn_q: wp.array2d[float],
+    braced: wp.array[int],
+    cell_braced_q: wp.array2d[float],
+    start_z: wp.array[float],
     coords_per_world: int,
     dofs_per_world: int,
     joint_q: wp.array[float],
     joint_qd: wp.array[float],
 ):
-    """Masked reset of Newton's state: the spawn pose of the world's cell, at rest."""
+    """Masked reset of Newton's state: the spawn pose of the world's cell (or its braced stance, the waist at
+    ``start_z``), at rest."""
     w, i = wp.tid()
     if not reset[w]:
         return
     if i < coords_per_world:
-        joint_q[w * coords_per_world + i] = cell_spawn_q[cell[w], i]
+        q = cell_spawn_q[cell[w], i]
+        if braced[w] != 0:
+            q = cell_braced_q[cell[w], i]
+            if i == 2:
+                q = start_z[w]
+        joint_q[w * coords_per_world + i] = q
     if i < dofs_per_world:
         joint_qd[w * dofs_per_world + i] = 0.0
 
@@ -220,8 +268,7 @@ def place_cell_boxes(
 @wp.kernel
 def reset_buffers(
     reset: wp.array[wp.bool],
-    cell: wp.array[int],
-    cell_origin: wp.array[wp.vec3],
+    start_z: wp.array[float],
     num_actions: int,
     episode_length: wp.array[int],
     max_height: wp.array[float],
@@ -233,7 +280,7 @@ def reset_buffers(
     if not reset[w]:
         return
     episode_length[w] = 0
-    z = cell_origin[cell[w]][2]
+    z = start_z[w]
     max_height[w] = z
     spawn_height[w] = z
     for j in range(num_actions):

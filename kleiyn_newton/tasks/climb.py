@@ -40,6 +40,13 @@ class ClimbConfig(EnvConfig):
     commands: dict[str, tuple[float, float]] = field(default_factory=lambda: {"v_z": (0.0, 0.6)})
     rewards: dict[str, float] = field(default_factory=lambda: dict(CLIMB_REWARDS))
     success_height: float = 3.0  # [m] waist height that counts a success and resets
+    # Braced starts (not in the paper; off at 0): this share of resets puts the robot on the vertical walls instead
+    # of the floor, level, every foot touching its wall (robot.braced_leg_angles), the waist at a height drawn from
+    # braced_start_height [m above the floor]. Those episodes neither move the curriculum nor enter the logged episode
+    # statistics, so that both keep describing climbs from the floor. Cells too narrow for the straight torso keep
+    # the floor start.
+    braced_start_share: float = 0.0
+    braced_start_height: tuple[float, float] = (1.3, 2.0)
     fall_gravity_z: float = 0.2  # terminate when the gravity direction's z in the body frame exceeds this
     tracking_sigma: float = 0.01  # f(x, sigma) of the tracking term
     base_height_target: float = 0.6  # [m] of the base-height term
