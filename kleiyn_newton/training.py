@@ -119,6 +119,8 @@ def env_config_from_dict(data: dict) -> EnvConfig:
             value = sub(**{k: _tuples(v) for k, v in value.items()})
         elif key == "commands":
             value = {k: tuple(v) for k, v in value.items()}
+        else:
+            value = _tuples(value)  # e.g. braced_start_height
         kwargs[key] = value
     return cls(**kwargs)
 
