@@ -469,7 +469,8 @@ def test_box_terrain_follows_each_world_to_its_new_cell(small_climb_terrain):
 
 def test_box_terrain_tiles_carry_each_cells_roughness(small_climb_terrain):
     """terrain_box_tile: the same tile grid in every cell, flat walls at level 0, bumps within each cell's roughness
-    above it; robots stand on the tiled walls (here with 12 slabs per arc, terrain_box_arc_segments, not the default)."""
+    above it; robots stand on the tiled walls (here with 12 slabs per arc, terrain_box_arc_segments, not the
+    default)."""
     t = read_cell_table(small_climb_terrain)
     rows = cell_box_table(t, tile=0.5, arc_segments=12)
     ny, nz = int(np.ceil(t.params["length"].max() / 0.5)), int(np.ceil(3.0 / 0.5))
