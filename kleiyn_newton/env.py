@@ -217,11 +217,12 @@ class KleiynEnv(VecEnv):
         t = self.table
         if not np.array_equal(t.level * t.num_columns + t.column, np.arange(t.num_cells)):
             raise ValueError(f"terrain {t.name}: cells must be stored level-major")
-        share = getattr(cfg, "braced_start_share", 0.0)
+        share = getattr(cfg, "braced_start_share", 0.0)  # the walking task has none
         if not 0.0 <= share <= 1.0:
             raise ValueError(f"braced_start_share must be within 0..1, got {share}")
+        lo, hi = getattr(cfg, "braced_start_height", (0.0, 0.0))
+        self._braced_start = (float(share), float(lo), float(hi))  # draw_starts' share and height range
         if share > 0:
-            lo, hi = cfg.braced_start_height
             lowest = ChimneyCell().arc_height + robot.BRACE_DROP + robot.FOOT_RADIUS  # feet above the arcs
             if not lowest <= lo <= hi < cfg.success_height:
                 raise ValueError(f"braced_start_height must be ordered within {lowest:.2f}..{cfg.success_height} m "
@@ -478,10 +479,9 @@ class KleiynEnv(VecEnv):
         """Reset the worlds in ``buf.reset`` (and only those) to their cell's spawn pose, keeping the solver
         consistent: forward kinematics and SolverMuJoCo's per-world buffers for the same mask."""
         cfg, w, b, idx, n = self.cfg, self.world, self.buf, self.index, self.num_envs
-        lo, hi = getattr(cfg, "braced_start_height", (0.0, 0.0))
         wp.launch(ke.draw_starts, dim=n, inputs=[
-            b.reset, b.cell, self.c_cell_origin, self.c_cell_can_brace, getattr(cfg, "braced_start_share", 0.0),
-            lo, hi, robot.STANDING_HEIGHT, cfg.seed, b.global_step, b.braced, b.start_z])
+            b.reset, b.cell, self.c_cell_origin, self.c_cell_can_brace, *self._braced_start, robot.STANDING_HEIGHT,
+            cfg.seed, b.global_step, b.braced, b.start_z])
         wp.launch(ke.reset_state, dim=(n, max(idx.coords_per_world, idx.dofs_per_world)), inputs=[
             b.reset, b.cell, self.c_cell_spawn_q, b.braced, self.c_cell_braced_q, b.start_z, idx.coords_per_world,
             idx.dofs_per_world, w.state_0.joint_q, w.state_0.joint_qd])

@@ -162,9 +162,13 @@ def velocity_error_integral(tr: dict, rows: np.ndarray, vz_ref: float) -> float:
 
 def torque_stats(tr: dict, rows: np.ndarray) -> dict[str, np.ndarray]:
     """Per joint: the mean of |tau| over the episodes' steps and its peak (the largest |tau| of any step)."""
-    alive = tr["alive"][:, rows]
-    mag = np.abs(tr["tau"][:, rows])[alive]  # (alive steps, joints)
+    mag = _alive_torque_magnitudes(tr, rows)
     return {"mean": mag.mean(axis=0), "peak": mag.max(axis=0)}
+
+
+def _alive_torque_magnitudes(tr: dict, rows: np.ndarray) -> np.ndarray:
+    """|tau| of the episodes' steps of the worlds in ``rows`` (alive steps x joints)."""
+    return np.abs(tr["tau"][:, rows])[tr["alive"][:, rows]]
 
 
 def joint_load(tr: dict, rows: np.ndarray, joints=None) -> dict[str, dict]:
@@ -174,12 +178,12 @@ def joint_load(tr: dict, rows: np.ndarray, joints=None) -> dict[str, dict]:
     from kleiyn_newton import robot  # noqa: PLC0415
 
     joints = joints or robot.SPEC.actuated_joints
-    stats = torque_stats(tr, rows)
-    mag = np.abs(tr["tau"][:, rows])[tr["alive"][:, rows]]  # (alive steps, joints)
+    stats, mag = torque_stats(tr, rows), _alive_torque_magnitudes(tr, rows)
     out = {}
     for k, j in enumerate(joints):
-        out[j.name] = {"mean_nm": float(stats["mean"][k]), "peak_nm": float(stats["peak"][k]),
-                       "mean_over_rated": float(stats["mean"][k] / j.motor.rated_torque),
+        mean = stats["mean"][k]
+        out[j.name] = {"mean_nm": float(mean), "peak_nm": float(stats["peak"][k]),
+                       "mean_over_rated": float(mean / j.motor.rated_torque),
                        "share_at_peak": float(np.mean(mag[:, k] >= 0.95 * j.motor.peak_torque))}
     return out
 
