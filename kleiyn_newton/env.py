@@ -480,8 +480,8 @@ class KleiynEnv(VecEnv):
         consistent: forward kinematics and SolverMuJoCo's per-world buffers for the same mask."""
         cfg, w, b, idx, n = self.cfg, self.world, self.buf, self.index, self.num_envs
         wp.launch(ke.draw_starts, dim=n, inputs=[
-            b.reset, b.cell, self.c_cell_origin, self.c_cell_can_brace, *self._braced_start, robot.STANDING_HEIGHT,
-            cfg.seed, b.global_step, b.braced, b.start_z])
+            b.reset, b.cell, self.c_cell_origin, self.c_cell_can_brace, *self._braced_start, cfg.seed,
+            b.global_step, b.braced, b.start_z])
         wp.launch(ke.reset_state, dim=(n, max(idx.coords_per_world, idx.dofs_per_world)), inputs=[
             b.reset, b.cell, self.c_cell_spawn_q, b.braced, self.c_cell_braced_q, b.start_z, idx.coords_per_world,
             idx.dofs_per_world, w.state_0.joint_q, w.state_0.joint_qd])

@@ -666,7 +666,7 @@ def test_braced_starts_put_the_robot_on_the_walls_of_its_cell(small_climb_terrai
     env._restart_all()
     cells = b.cell.numpy()
     assert np.all(b.braced.numpy() == 1)
-    floor = t.origins[cells, 2] - robot.STANDING_HEIGHT
+    floor = np.zeros(len(cells))  # the chimney cells' floors lie at z = 0 (their origins: the spawn height above)
     q, bq = w.joint_q(), w.body_q()
     height = q[:, 2] - floor
     assert np.all((height >= 1.4) & (height <= 1.6)) and np.ptp(height) > 0  # drawn per world

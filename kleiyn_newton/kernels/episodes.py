@@ -195,27 +195,26 @@ def draw_starts(
     share: float,
     height_lo: float,
     height_hi: float,
-    standing_height: float,
     seed: int,
     global_step: wp.array[int],
     braced: wp.array[int],
     start_z: wp.array[float],
 ):
     """A reset world's start: braced on the walls with probability ``share`` (where its cell allows), the waist
-    drawn in [height_lo, height_hi] above the floor; else standing on the floor at its cell's origin."""
+    drawn in [height_lo, height_hi] above the floor (a chimney cell's floor lies at z = 0; its origin is the spawn
+    height above it, terrain.chimney_spawn); else standing on the floor at its cell's origin."""
     w = wp.tid()
     if not reset[w]:
         return
     rng = wp.rand_init(seed + 104729, w + 7919 * global_step[0])
     u = wp.randf(rng)
     h = wp.randf(rng, height_lo, height_hi)
-    z = cell_origin[cell[w]][2]
     if u < share and cell_can_brace[cell[w]] != 0:
         braced[w] = 1
-        start_z[w] = z - standing_height + h
+        start_z[w] = h
     else:
         braced[w] = 0
-        start_z[w] = z
+        start_z[w] = cell_origin[cell[w]][2]
 
 
 @wp.kernel
