@@ -261,11 +261,11 @@ class KleiynEnv(VecEnv):
             self.buf = _Buffers(n, self.num_actions, len(self.terms), num_policy, w.device)
             wp.copy(self.buf.cell, wp.array(cells.astype(np.int32), dtype=int))
             wp.copy(self.buf.level, wp.array(np.full(n, level0, dtype=np.int32), dtype=int))
-            wp.copy(self.buf.max_height, wp.array(t.origins[cells, 2].astype(np.float32), dtype=float))
-            wp.copy(self.buf.spawn_height, self.buf.max_height)
             self._setup_sensors()
             self._randomize_physics()
-            self._first_observation()
+        # The first episodes are drawn like every later one (braced starts included: an evaluation counts only each
+        # world's first episode), and the solver starts from the reset state.
+        self._restart_all()
         self._views()
         w.capture(self._step_graph, keep=[a for a in vars(self.buf).values() if isinstance(a, wp.array)])
 

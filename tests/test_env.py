@@ -663,6 +663,8 @@ def test_braced_starts_put_the_robot_on_the_walls_of_its_cell(small_climb_terrai
     (That such a stance holds under pressing PD targets: test_world's bracing test.)"""
     env = KleiynEnv(climb_config(small_climb_terrain, braced_start_share=1.0, braced_start_height=(1.4, 1.6)), "cpu")
     t, b, w = env.table, env.buf, env.world
+    # the first episodes too (the only ones an evaluation counts), not only those after a reset
+    assert np.all(b.braced.numpy() == 1) and np.all(w.joint_q()[:, 2] > 1.3)
     env._restart_all()
     cells = b.cell.numpy()
     assert np.all(b.braced.numpy() == 1)
