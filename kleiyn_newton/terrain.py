@@ -139,9 +139,9 @@ def chimney_walls(cell: ChimneyCell, centre=(0.0, 0.0)) -> tuple[trimesh.Trimesh
     return chimney_wall(cell, -1, centre), chimney_wall(cell, +1, centre)
 
 
-# Six chords stay within 5.4 mm of the r = 0.3 m ellipse (12: 1.4 mm; cell_boxes spaces them), and on an H100 4096
-# robots standing on them ran at 77 % of flat ground against 61 % with 12 (docs/terrain.md; measured with evenly
-# spaced chords): fewer boxes per world, fewer contacts.
+# Six chords stay within 5.4 mm of the r = 0.3 m ellipse (12: 1.4 mm; cell_boxes spaces them). On an H100 4096
+# robots standing on them ran at 62 % of flat ground (77 % when evenly spaced, 61 % with 12 evenly spaced; 4 chords:
+# 74 %): the standing feet touch two of the close chords (docs/terrain.md, "Slabs and tiles").
 BOX_ARC_SEGMENTS = 6
 BOX_FIELDS = ("x", "y", "z", "pitch", "hx", "hy", "hz")  # one row of cell_boxes
 
