@@ -63,7 +63,7 @@ def main() -> None:
             z[s] = env.buf.base_pos.numpy()[:, 2]
         at = [round(t / env.step_dt) - 1 for t in (0.5, 1.0, 2.0)]
         print(f"feet {beyond:.2f} m past the walls: largest |action| {np.abs(a).max():.2f}; mean waist height "
-              f"{z[0].mean():.2f} m at the start, {' '.join(f'{z[k].mean():.2f}' for k in at)} m at 0.5, 1, 2 s; "
+              f"{z[0].mean():.2f} m after the first step, {' '.join(f'{z[k].mean():.2f}' for k in at)} m at 0.5, 1, 2 s; "
               f"lowest of any world {z.min():.2f} m")
 
 
