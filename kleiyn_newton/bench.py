@@ -223,9 +223,11 @@ def bench_env(task: str, num_worlds: int, device: str | None, steps: int, repeat
     build_s = time.perf_counter() - t0
     mem1 = device_memory_used(dev)
     actions = torch.zeros(num_worlds, env.num_actions, device=env.device)
+    # Seeded: the same random actions in every run, whatever drew from torch's global generator before.
+    rng = torch.Generator(device=env.device).manual_seed(cfg.seed)
 
     def env_step():
-        actions.normal_()
+        actions.normal_(generator=rng)
         env.step(actions)
 
     per_env = time_steps(env_step, dev, steps, repeats, warmup)
