@@ -20,22 +20,16 @@ from kleiyn_newton import robot
 from kleiyn_newton import training as tr
 from kleiyn_newton.env import KleiynEnv
 from kleiyn_newton.tasks import make_config
+from kleiyn_newton.world import RobotIndex
 
 
 def pressing_actions(env, beyond: float) -> np.ndarray:
-    """Per world, the actions whose targets put every foot ``beyond`` past its wall, BRACE_DROP below its hip."""
-    cfg, default = env.cfg, env.c_default.numpy()
-    names = [j.name for j in robot.SPEC.actuated_joints]
-    widths = env.table.params["width"][env.buf.cell.numpy()]
-    a = np.zeros((env.num_envs, env.num_actions), dtype=np.float32)
-    for i, width in enumerate(widths):
-        hip, knee = robot.leg_ik(-(width / 2 - robot.FOOT_RADIUS - robot.HIP_X + beyond), robot.BRACE_DROP)
-        for leg in robot.LEGS:
-            sx = robot.LEG_SIGNS[leg][0]  # hind legs mirror the front ones
-            for joint, angle in ((f"{leg}_hip", sx * hip), (f"{leg}_knee", sx * knee)):
-                k = names.index(joint)
-                a[i, k] = (angle - default[k]) / cfg.control.action_scale
-    return a
+    """Per world, the actions whose targets put every foot ``beyond`` past its wall: the braced stance of a chimney
+    ``2 * beyond`` wider (World.braced_joint_q), in the action's joint order and units."""
+    cells = env.buf.cell.numpy()
+    q = env.world.braced_joint_q(env.table.origins[cells], env.table.params["width"][cells] + 2.0 * beyond)
+    coords = [RobotIndex.ROOT_COORDS + env.index.joint(j.name) for j in robot.SPEC.actuated_joints]
+    return ((q[:, coords] - env.c_default.numpy()) / env.cfg.control.action_scale).astype(np.float32)
 
 
 def main() -> None:
