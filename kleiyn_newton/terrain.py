@@ -139,34 +139,62 @@ def chimney_walls(cell: ChimneyCell, centre=(0.0, 0.0)) -> tuple[trimesh.Trimesh
     return chimney_wall(cell, -1, centre), chimney_wall(cell, +1, centre)
 
 
-# Six chords stay within 5.4 mm of the r = 0.3 m ellipse (12: 1.4 mm; cell_boxes spaces them). On an H100 4096
-# robots standing on them ran at 62 % of flat ground (77 % when evenly spaced, 61 % with 12 evenly spaced; 4 chords:
-# 74 %): the standing feet touch two of the close chords (docs/terrain.md, "Slabs and tiles").
-BOX_ARC_SEGMENTS = 6
+# Four slabs stay within 11.2 mm of the r = 0.3 m ellipse, never inside it, and meet the floor at 18 degrees (6:
+# 5.1 mm and 10 degrees; 12: 1.3 mm and 4 degrees; see arc_slab_faces). On an H100 4096 robots standing on 4 slabs (then
+# chords) and 1 m wall tiles ran at 73 % of flat ground, on 6 and 0.5 m tiles at 59 %: the contacts the standing feet
+# make with close slabs, not the box count, set the rate (docs/terrain.md, "Slabs and tiles").
+BOX_ARC_SEGMENTS = 4
 BOX_FIELDS = ("x", "y", "z", "pitch", "hx", "hy", "hz")  # one row of cell_boxes
+
+
+def arc_slab_faces(cell: ChimneyCell, segments: int = BOX_ARC_SEGMENTS) -> np.ndarray:
+    """The left (-x) wall's junction as ``segments`` straight faces in the (x, z) plane: (segments + 1, 2) corners,
+    from the floor (z = 0) to the wall plane (x = -w/2).
+
+    Each face lies on a tangent of the ellipse, so the gap is nowhere narrower than the ellipse's: inscribed chords
+    would stand into it by their sagitta (4 chords: 11.7 mm, which put the robot's torso ends, at 0 clearance in the
+    narrowest level-0 cell, on the arc). The tangents touch the ellipse where it runs parallel to the chords between
+    angles evenly spaced in (i / segments)^1.5, denser near the floor, where the ellipse bends most (its radius of
+    curvature there is r^2 / rv, 9 cm at r = 0.3 m, against rv^2 / r at the wall). Neighbouring faces meet where
+    their tangents cross; the first starts on the floor, the last ends on the wall plane below the arc's top (for
+    r = 0.3 m with 4 faces at 0.86 m), where the wall's face boxes begin."""
+    w2, r, rv = cell.width / 2, cell.radius, cell.arc_height
+    if r == 0.0:  # a sharp corner: the arc is the wall's lowest part, its faces stacked on the wall plane
+        return np.stack([np.full(segments + 1, -w2), np.linspace(0.0, rv, segments + 1)], axis=1)
+    phi = math.pi / 2 * (1.0 - (np.arange(segments + 1) / segments) ** 1.5)  # floor end (pi/2) to wall end (0)
+    # The tangent parallel to the chord from phi[i] to phi[i + 1]: for the ellipse (x, z) = c - (r cos t, rv sin t)
+    # the tangent direction is (r sin t, -rv cos t), parallel to the chord (r (cos a - cos b), rv (sin a - sin b))
+    # at t = (a + b) / 2.
+    t = (phi[:-1] + phi[1:]) / 2.0
+    touch = np.stack([-w2 + r - r * np.cos(t), rv - rv * np.sin(t)], axis=1)
+    normal = np.stack([np.cos(t) / r, np.sin(t) / rv], axis=1)  # into the gap (the ellipse's inward gradient)
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    offset = np.sum(normal * touch, axis=1)  # line i: normal[i] . x = offset[i]
+    corners = [np.array([(offset[0] - 0.0) / normal[0, 0], 0.0])]  # on the floor, z = 0
+    for i in range(segments - 1):
+        corners.append(np.linalg.solve(normal[i : i + 2], offset[i : i + 2]))
+    corners.append(np.array([-w2, (offset[-1] + normal[-1, 0] * w2) / normal[-1, 1]]))  # on the wall, x = -w2
+    return np.asarray(corners)
 
 
 def cell_boxes(cell: ChimneyCell, centre=(0.0, 0.0), segments: int = BOX_ARC_SEGMENTS,
                tiles: tuple[int, int] = (1, 1)) -> np.ndarray:
     """A cell as boxes, for MuJoCo's own collision: per wall its face above the arc as ``tiles`` (along y, along z)
-    boxes, and one slab behind each chord of the arc, whose inner face lies on the chord. With more than one tile the
-    face carries the cell's roughness: each tile stands out of the wall by the displacement at its centre (piecewise
-    constant, so bounded and seeded as the meshes'; the arc stays smooth); one tile is the smooth wall. Rows as
-    BOX_FIELDS: centre, the rotation about +y (radians), half-extents; the same count, 2 x (tiles + segments), for
-    every cell, so that a world can be given another cell by moving and resizing its boxes."""
-    w2, r, rv, h, t, half_y = cell.width / 2, cell.radius, cell.arc_height, cell.height, WALL_THICKNESS, cell.length / 2
+    boxes, and one slab behind each face of arc_slab_faces. With more than one tile the face carries the cell's
+    roughness: each tile stands out of the wall by the displacement at its centre (piecewise constant, so bounded
+    and seeded as the meshes'; the arc stays smooth); one tile is the smooth wall. The face starts where the arc's
+    slabs end on the wall plane. Rows as BOX_FIELDS: centre, the rotation about +y (radians), half-extents; the same
+    count, 2 x (tiles + segments), for every cell, so that a world can be given another cell by moving and resizing
+    its boxes."""
+    w2, h, t, half_y = cell.width / 2, cell.height, WALL_THICKNESS, cell.length / 2
     ny, nz = tiles
     if ny < 1 or nz < 1:
         raise ValueError(f"tiles must be positive counts, got {tiles}")
-    ty, tz = cell.length / ny, (h - rv) / nz
+    arc = arc_slab_faces(cell, segments)  # left wall, floor end first
+    z0 = float(arc[-1, 1])  # the face boxes' bottom
+    ty, tz = cell.length / ny, (h - z0) / nz
     yc = -half_y + ty * (np.arange(ny) + 0.5)
-    zc = rv + tz * (np.arange(nz) + 0.5)
-    # Chord ends from the floor end (phi = pi/2) to the wall end (0), denser near the floor, where the ellipse bends
-    # most (its radius of curvature there is r^2 / rv, 9 cm at r = 0.3 m, against rv^2 / r at the wall): evenly spaced
-    # in (i / segments)^1.5 of the angle, 6 chords meet the floor at a 10 degree kink and stay within 5.4 mm of the
-    # ellipse, where evenly spaced ones make a 24 degree kink and stay within 7.9 mm.
-    phi = math.pi / 2 * (1.0 - (np.arange(segments + 1) / segments) ** 1.5)
-    arc = np.stack([-w2 + r - r * np.cos(phi), rv - rv * np.sin(phi)], axis=1)  # left wall, floor end first
+    zc = z0 + tz * (np.arange(nz) + 0.5)
     rows = []
     for side in (-1.0, 1.0):
         rough = ny * nz > 1
@@ -178,10 +206,10 @@ def cell_boxes(cell: ChimneyCell, centre=(0.0, 0.0), segments: int = BOX_ARC_SEG
         for p0, p1 in zip(pts[:-1], pts[1:]):
             dp = p1 - p0
             c = float(np.hypot(*dp))
-            n = np.array([dp[1], -dp[0]]) / c * -side  # unit normal of the chord pointing into the gap
+            n = np.array([dp[1], -dp[0]]) / c * -side  # unit normal of the face pointing into the gap
             mid = (p0 + p1) / 2 - n * t / 2
             # The box's local z axis, R_y(pitch) (0, 0, 1) = (sin, cos), points out of the gap: its +z face is inside
-            # the wall, its -z face on the chord.
+            # the wall, its -z face on the arc's face.
             rows.append((mid[0], 0.0, mid[1], math.atan2(-n[0], -n[1]), c / 2, half_y, t / 2))
     out = np.asarray(rows, dtype=np.float64)
     out[:, 0] += centre[0]

@@ -454,11 +454,14 @@ def test_box_terrain_follows_each_world_to_its_new_cell(small_climb_terrain):
     for i, c in enumerate(cells):
         ox, oy, _ = t.origins[c]
         half = t.params["width"][c] / 2
-        for side, row in ((-1, 0), (1, 1 + k)):  # the face boxes: inner face on the wall plane x = +-w/2
+        cell = T.ChimneyCell(width=2 * half, radius=t.params["radius"][c])
+        z0 = T.arc_slab_faces(cell)[-1, 1]  # the face boxes: from where the arc's slabs end to the wall top
+        for side, row in ((-1, 0), (1, 1 + k)):  # inner face on the wall plane x = +-w/2
             shape = first[i] + w.cell_box_shapes[row]
-            centre = np.array([ox + side * (half + T.WALL_THICKNESS / 2), oy, (1.0 + 4.0) / 2])
+            centre = np.array([ox + side * (half + T.WALL_THICKNESS / 2), oy, (z0 + 4.0) / 2])
             assert xform[shape, :3] == pytest.approx(centre, abs=1e-5)
-            assert scale[shape] == pytest.approx([T.WALL_THICKNESS / 2, t.params["length"][c] / 2, 1.5], abs=1e-6)
+            assert scale[shape] == pytest.approx([T.WALL_THICKNESS / 2, t.params["length"][c] / 2, (4.0 - z0) / 2],
+                                                 abs=1e-6)
             (geom,) = np.flatnonzero(geom_shape[i] == shape)
             assert geom_xpos[i, geom] == pytest.approx(centre, abs=1e-5)  # MuJoCo's geom followed
     root = w.joint_q()[:, :3]

@@ -57,11 +57,29 @@ def test_arc_points_lie_on_the_ellipse(radius):
     assert p[:, 0].max() == pytest.approx(cx, abs=2e-3) and p[:, 0].min() == pytest.approx(-w / 2, abs=1e-3)
 
 
+def _ellipse(cell, n=20001):
+    """The left wall's junction ellipse, densely sampled from the floor end to the wall end."""
+    t = np.linspace(np.pi / 2, 0.0, n)
+    w2, r, rv = cell.width / 2, cell.radius, cell.arc_height
+    return np.stack([-w2 + r - r * np.cos(t), rv - rv * np.sin(t)], axis=1)
+
+
+def _slab_faces(block):
+    """The gap-side faces (start, end, unit normal into the gap) of a wall's slab rows, in the (x, z) plane."""
+    faces = []
+    for x, y, z, pitch, hx, hy, hz in block:
+        ex, ez = np.array([np.cos(pitch), -np.sin(pitch)]), np.array([np.sin(pitch), np.cos(pitch)])  # R_y axes
+        centre = np.array([x, z]) - hz * ez  # of the face on the gap side
+        faces.append((centre - hx * ex, centre + hx * ex, -ez))
+    return faces
+
+
 @pytest.mark.parametrize("radius, k", [(0.30, T.BOX_ARC_SEGMENTS), (0.12, T.BOX_ARC_SEGMENTS),
                                        (0.0, T.BOX_ARC_SEGMENTS), (0.30, 12)])
-def test_cell_boxes_face_the_gap_along_the_arc_chords(radius, k):
-    """The box form of a cell: each wall's face box spans the wall above the arc, and the k arc slabs' gap-side
-    faces are the chords of the junction ellipse, joined end to end from the floor to the wall (no holes)."""
+def test_cell_boxes_face_the_gap_along_tangents_of_the_arc(radius, k):
+    """The box form of a cell: each wall's face box spans the wall from where the arc's slabs end up to its top, and
+    the k slabs' gap-side faces lie on tangents of the junction ellipse (each touches it, none cuts into the gap),
+    joined end to end from the floor to the wall plane (no holes)."""
     cell = T.ChimneyCell(width=0.9, radius=radius, length=3.0)
     rows = T.cell_boxes(cell, segments=k)
     w2, rv = cell.width / 2, cell.arc_height
@@ -69,57 +87,52 @@ def test_cell_boxes_face_the_gap_along_the_arc_chords(radius, k):
     for side, block in ((-1.0, rows[: 1 + k]), (1.0, rows[1 + k :])):
         x, y, z, pitch, hx, hy, hz = block[0]
         assert pitch == 0.0 and x - side * hx == pytest.approx(side * w2)  # inner face on the wall plane
-        assert (z - hz, z + hz, hy) == pytest.approx((rv, cell.height, cell.length / 2))
-        edges = []
-        for x, y, z, pitch, hx, hy, hz in block[1:]:
-            ex, ez = np.array([np.cos(pitch), -np.sin(pitch)]), np.array([np.sin(pitch), np.cos(pitch)])  # R_y axes
-            centre = np.array([x, z]) - hz * ez  # of the face on the gap side
-            edges.append((centre - hx * ex, centre + hx * ex))
-            inward = -ez
+        assert (z + hz, hy) == pytest.approx((cell.height, cell.length / 2))
+        faces = _slab_faces(block[1:])
+        for a, b, inward in faces:
             assert inward[1] >= -1e-9 and side * inward[0] <= 1e-9  # faces up and towards the gap's centre
-            assert hy == pytest.approx(cell.length / 2)
         for row, pose in zip(block, T.box_poses(block)):  # Newton's transform of a row: R_y(pitch) as Warp builds it
             q = wp.quat_from_axis_angle(wp.vec3(0.0, 1.0, 0.0), float(row[3]))
             assert pose == pytest.approx([*row[:3], q[0], q[1], q[2], q[3]], abs=1e-6)  # Warp: float32
-        points = np.array([p for e in edges for p in e])
+        assert np.allclose(block[1:, 5], cell.length / 2)
         if radius > 0:
-            f = ((points[:, 0] - side * (w2 - radius)) / radius) ** 2 + ((points[:, 1] - rv) / rv) ** 2
-            assert np.allclose(f, 1.0, atol=1e-9)  # chord ends on the ellipse
+            ellipse = _ellipse(cell) * np.array([-side, 1.0])
+            for a, _, inward in faces:
+                ahead = (ellipse - a) @ inward  # the ellipse's distance in front of the face's line, on the gap side
+                assert ahead.min() == pytest.approx(0.0, abs=1e-6)  # it touches the line and lies wholly in front
         else:
-            assert np.allclose(points[:, 0], side * w2)  # a sharp corner: the arc is the wall's lowest metre
-        # Ordered from the floor end to the wall end, each chord starting where the last one ended.
-        chain = [sorted(e, key=lambda p: p[1]) for e in edges]
-        chain.sort(key=lambda e: e[0][1])
-        assert chain[0][0] == pytest.approx([side * (w2 - radius), 0.0], abs=1e-9)
-        assert chain[-1][1] == pytest.approx([side * w2, rv], abs=1e-9)
+            assert np.allclose([p[0] for f in faces for p in f[:2]], side * w2)  # the wall's lowest metre
+        # Ordered from the floor to the wall, each face starting where the last one ended, the last where the face
+        # box begins.
+        chain = sorted([sorted(f[:2], key=lambda p: p[1]) for f in faces], key=lambda e: e[0][1])
+        assert chain[0][0][1] == pytest.approx(0.0, abs=1e-9)
+        assert side * chain[0][0][0] >= w2 - radius - 1e-9  # the floor runs on under the first slab
+        assert chain[-1][1] == pytest.approx([side * w2, z - hz], abs=1e-9)
+        assert z - hz <= rv + 1e-9
         for (_, end), (start, _) in zip(chain[:-1], chain[1:]):
             assert start == pytest.approx(end, abs=1e-9)
 
 
-@pytest.mark.parametrize("k, sagitta, kink", [(6, 5.5e-3, 11.0), (12, 1.5e-3, 4.0)])
-def test_cell_box_arc_stays_near_the_ellipse_and_meets_the_floor_gently(k, sagitta, kink):
-    """The chords' worst distance from the r = 0.3 m ellipse (sampled densely between each chord's ends), and the
-    slope of the lowest chord, where a rolling foot comes down onto the floor (degrees)."""
+@pytest.mark.parametrize("k, gap, kink", [(4, 11.5e-3, 19.0), (6, 5.5e-3, 11.0), (12, 1.5e-3, 4.0)])
+def test_cell_box_arc_stays_near_the_ellipse_and_meets_the_floor_gently(k, gap, kink):
+    """How far the slabs' faces widen the gap beyond the r = 0.3 m ellipse (each face point's distance from the
+    densely sampled ellipse, worst over the faces), and the slope of the lowest face, where a rolling foot comes down
+    onto the floor (degrees)."""
     cell = T.ChimneyCell(width=0.9, radius=0.3, length=3.0)
-    w2, r, rv = cell.width / 2, cell.radius, cell.arc_height
-    worst = 0.0
-    slopes = []
-    for x, _, z, pitch, hx, _, hz in T.cell_boxes(cell, segments=k)[1 : 1 + k]:  # the left wall's slabs
-        ex, ez = np.array([np.cos(pitch), -np.sin(pitch)]), np.array([np.sin(pitch), np.cos(pitch)])
-        face = np.array([x, z]) - hz * ez
-        a, b = face - hx * ex, face + hx * ex
-        ta, tb = (np.arctan2((p[1] - rv) / rv, (p[0] + w2 - r) / r) % (2 * np.pi) for p in (a, b))  # pi..3pi/2
-        t = np.linspace(min(ta, tb), max(ta, tb), 500)
-        pts = np.stack([-w2 + r + r * np.cos(t), rv + rv * np.sin(t)], axis=1)
-        worst = max(worst, np.abs((pts - a) @ ez).max())
+    ellipse = _ellipse(cell)
+    worst, slopes = 0.0, []
+    for a, b, _ in _slab_faces(T.cell_boxes(cell, segments=k)[1 : 1 + k]):  # the left wall's slabs
+        pts = a + np.linspace(0.0, 1.0, 400)[:, None] * (b - a)
+        worst = max(worst, np.hypot(*(pts[:, None] - ellipse[None]).transpose(2, 0, 1)).min(axis=1).max())
         slopes.append(np.degrees(np.arctan2(abs(b[1] - a[1]), abs(b[0] - a[0]))))
-    assert worst < sagitta
-    assert min(slopes) < kink  # the lowest chord, the flattest
+    assert worst < gap
+    assert min(slopes) < kink  # the lowest face, the flattest
 
 
 def test_cell_box_tiles_carry_the_bounded_seeded_roughness():
-    """With tiles, each wall's face above the arc is a grid of boxes that covers it exactly (no gap, no overlap along
-    the wall), each standing out by at most the roughness; none at roughness 0; the same seed, the same tiles."""
+    """With tiles, each wall's face above the arc's slabs is a grid of boxes that covers it exactly (no gap, no
+    overlap along the wall), each standing out by at most the roughness; none at roughness 0; the same seed, the same
+    tiles."""
     ny, nz, k = 7, 6, T.BOX_ARC_SEGMENTS
     rough = T.ChimneyCell(width=1.0, radius=0.1, roughness=0.03, length=3.5, seed=4)
     smooth = replace(rough, roughness=0.0)
@@ -131,10 +144,12 @@ def test_cell_box_tiles_carry_the_bounded_seeded_roughness():
             assert np.all(pitch == 0.0)
             stand_out = side * (side * cell.width / 2 - (x - side * hx))  # inner face's offset into the gap
             assert np.abs(stand_out).max() <= cell.roughness + 1e-12
-            # The tiles' (y, z) rectangles cover [-L/2, L/2] x [rv, h] exactly: areas add up, no two overlap.
-            assert np.sum(4 * hy * hz) == pytest.approx(cell.length * (cell.height - cell.arc_height))
+            # The tiles' (y, z) rectangles cover [-L/2, L/2] x [z0, h] exactly, z0 where the slabs end: areas add
+            # up, no two overlap.
+            z0 = T.arc_slab_faces(cell, k)[-1, 1]
+            assert np.sum(4 * hy * hz) == pytest.approx(cell.length * (cell.height - z0))
             lo, hi = np.stack([y - hy, z - hz], 1), np.stack([y + hy, z + hz], 1)
-            assert lo.min(0) == pytest.approx([-cell.length / 2, cell.arc_height])
+            assert lo.min(0) == pytest.approx([-cell.length / 2, z0])
             assert hi.max(0) == pytest.approx([cell.length / 2, cell.height])
             inter = np.clip(np.minimum(hi[:, None], hi[None]) - np.maximum(lo[:, None], lo[None]), 0, None).prod(-1)
             assert np.allclose(inter - np.diag(np.diag(inter)), 0.0)
@@ -309,11 +324,17 @@ def test_sphere_dropped_on_the_arc_rolls_to_the_floor(sphere_probe, request):
     p = traj[:, 1]
     assert p[-1, 2] == pytest.approx(R, abs=3e-3)  # on the floor
     assert abs(p[-1, 0] - cx[0]) < 0.45 - R  # between the walls
-    floor = T.ChimneyCell(width=0.9, radius=0.3).floor_height(p[:, 0] - cx[0])
-    # Never sank into the arc on the way down. The boxes' 6 chords (terrain.BOX_ARC_SEGMENTS) bring the sphere down
-    # onto the floor at about 2.7 m/s with a kink, and MuJoCo's soft contact lets it 7.9 mm into the floor for about
-    # 30 ms (12 chords: 3.3 mm); docs/terrain.md weighs that against the boxes' speed.
-    sink = 10e-3 if request.node.callspec.params["sphere_probe"] == "boxes" else 5e-3
+    cell = T.ChimneyCell(width=0.9, radius=0.3)
+    boxes = request.node.callspec.params["sphere_probe"] == "boxes"
+    if boxes:  # the slabs' faces (tangents of the ellipse, up to 11 mm outside it), the floor between them
+        faces = T.arc_slab_faces(cell)[::-1]  # x increasing from the wall to the floor
+        floor = np.interp(-np.abs(p[:, 0] - cx[0]), faces[:, 0], faces[:, 1])
+    else:
+        floor = cell.floor_height(p[:, 0] - cx[0])
+    # Never sank into the arc on the way down. The boxes' 4 slabs (terrain.BOX_ARC_SEGMENTS) bring the sphere down
+    # onto the floor at about 2.7 m/s with a kink, and MuJoCo's soft contact lets it into the floor for about 30 ms
+    # (6 chords: 7.9 mm; 12: 3.3 mm); docs/terrain.md weighs that against the boxes' speed.
+    sink = 10e-3 if boxes else 5e-3
     assert np.all(p[:, 2] - floor > R - sink)
 
 

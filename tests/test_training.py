@@ -68,12 +68,12 @@ def test_an_action_noise_floor_reaches_the_policy_and_older_runs_load_with_the_n
 
 
 def test_runs_saved_before_the_box_terrain_keys_resume_on_what_they_trained_on(tmp_path):
-    """The climbing task now trains on per-world boxes (6 slabs, 0.5 m tiles); a run whose config predates those keys
+    """The climbing task now trains on per-world boxes (4 slabs, 1 m tiles); a run whose config predates those keys
     ran on the chimney's meshes (and a box run before the slab key on 12 slabs), and resumes so."""
     import json
 
     env = make_config("climb")
-    assert env.terrain_boxes and env.terrain_box_tile == 0.5 and env.terrain_box_arc_segments == 6
+    assert env.terrain_boxes and env.terrain_box_tile == 1.0 and env.terrain_box_arc_segments == 4
     tr.save_config(tmp_path, env, tr.default_train_cfg("climb"))
     path = tmp_path / tr.CONFIG_FILE
     data = json.loads(path.read_text())
