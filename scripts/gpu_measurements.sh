@@ -5,7 +5,8 @@
 # flat task beside them when it is installed in its own prefix $MJLAB_PREFIX, default /tmp/site_mjlab; $MJLAB_DEPS,
 # default /tmp/site, is the main prefix whose other packages it may use). Also: terrain (flat vs the chimney's
 # meshes and boxes), boxes (flat vs per-world boxes only), boxes_env (the climbing env and PPO on smooth and tiled
-# boxes), boxes_tiles (6 slabs, tiled walls), variants (the env step on the meshes at 4096 worlds under settings the
+# boxes), boxes_tiles (6 slabs, tiled walls), tangent (the default boxes, 4 slabs on tangents with 1 m tiles, beside
+# 5 and 6 slabs, and the climbing env on them), variants (the env step on the meshes at 4096 worlds under settings the
 # profile said may pay: contact gap, solver iterations; the default boxes at 16384) and mjlab (only the walking task
 # beside mjlab). Each writes a JSON file and appends its table to OUTDIR/measurements.log; a failing step does not
 # stop the others. On machines that may be taken back mid-run, run the steps as separate commands.
@@ -36,8 +37,8 @@ for step in $steps; do
         # the broad phase: Newton's default tests every robot shape against all 100 terrain meshes (explicit pairs)
         run $b --worlds 4096 --terrain climb_grid --sim use_mujoco_contacts=false broad_phase=sap \
             --json "$out/terrain_newton_sap.json" ;;
-    boxes)  # issue 3's comparison for the per-world boxes alone: flat ground vs the level-0 cells as boxes (6 slabs
-        # per arc, the default, and 12), one run
+    boxes)  # issue 3's comparison for the per-world boxes alone: flat ground vs the level-0 cells as boxes
+        # (terrain.BOX_ARC_SEGMENTS slabs per arc, whole walls, and 12), one run
         run $b --worlds 4096 --terrain flat climb_boxes climb_boxes:12 --json "$out/stand_boxes.json" ;;
     boxes_tiles)  # 6 slabs per arc with the wall faces whole, in 1 m tiles (36 boxes per world) and in 0.5 m tiles
         # (96), against flat ground in one run; then the climbing env on 6 slabs, with its profile
@@ -45,6 +46,11 @@ for step in $steps; do
             --json "$out/stand_boxes_tiles.json"
         run $v --scenario env --task climb --worlds 4096 --env terrain_boxes=true terrain_box_arc_segments=6 \
             --profile 3 --json "$out/env_boxes_arc6.json" ;;
+    tangent)  # the slabs on tangents of the arc (terrain.arc_slab_faces): 4 with 1 m tiles (the default), 5 with 1 m
+        # tiles, 6 with 0.5 m tiles, against flat ground in one run; then the climbing env step on the default boxes
+        run $b --worlds 4096 --terrain flat climb_boxes:4:1.0 climb_boxes:5:1.0 climb_boxes:6:0.5 \
+            --json "$out/stand_boxes_tangent.json"
+        run $v --scenario env --task climb --worlds 4096 --json "$out/env_boxes_tangent.json" ;;
     boxes_env)  # whether the boxes can become the climbing terrain: the env step on smooth and tiled (rough) boxes
         # at 4096 worlds, and PPO on the tiled ones (what training would run on); the rows of docs/performance.md
         # (measured with evenly spaced chords, before cell_boxes spaced them closer near the floor)
@@ -83,7 +89,7 @@ for step in $steps; do
         run $b --scenario env --task walk --worlds 4096 16384 $m --json "$out/mjlab_env.json"
         run python -m kleiyn_newton.bench --scenario train --task walk --worlds 4096 --iterations 5 $m \
             --json "$out/mjlab_train.json" ;;
-    *) echo "unknown step $step (stand, terrain, boxes, boxes_tiles, boxes_env, env, train, variants, mjlab)" >&2
+    *) echo "unknown step $step (stand, terrain, boxes, boxes_tiles, tangent, boxes_env, env, train, variants, mjlab)" >&2
        exit 2 ;;
     esac
 done
