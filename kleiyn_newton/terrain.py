@@ -170,7 +170,7 @@ def arc_slab_faces(cell: ChimneyCell, segments: int = BOX_ARC_SEGMENTS) -> np.nd
     normal = np.stack([np.cos(t) / r, np.sin(t) / rv], axis=1)  # into the gap (the ellipse's inward gradient)
     normal /= np.linalg.norm(normal, axis=1, keepdims=True)
     offset = np.sum(normal * touch, axis=1)  # line i: normal[i] . x = offset[i]
-    corners = [np.array([(offset[0] - 0.0) / normal[0, 0], 0.0])]  # on the floor, z = 0
+    corners = [np.array([offset[0] / normal[0, 0], 0.0])]  # on the floor, z = 0
     for i in range(segments - 1):
         corners.append(np.linalg.solve(normal[i : i + 2], offset[i : i + 2]))
     corners.append(np.array([-w2, (offset[-1] + normal[-1, 0] * w2) / normal[-1, 1]]))  # on the wall, x = -w2
