@@ -77,9 +77,9 @@ class EnvConfig:
     # A chimney terrain's cells as per-world boxes (terrain.cell_boxes; MuJoCo's own collision) instead of its meshes:
     # each world holds its own cell, moved and resized when the world changes cell. terrain_box_tile > 0 [m] splits
     # the wall faces into tiles of about that size that carry the roughness (piecewise constant; the arcs stay
-    # smooth); 0 leaves the roughness out. terrain_box_arc_segments: slabs per arc (fewer: fewer collision pairs and
-    # contacts, a coarser arc; 6 chords stay within 5.4 mm of the r = 0.3 m ellipse, 12 within 1.4 mm). The climbing
-    # task's defaults: tasks/climb.py.
+    # smooth); 0 leaves the roughness out. terrain_box_arc_segments: slabs per arc, on tangents of the ellipse (fewer:
+    # fewer collision pairs and contacts, a coarser arc; at r = 0.3 m 4 slabs widen the gap by up to 11.2 mm, 6 by
+    # 5.1 mm, 12 by 1.3 mm). The climbing task's defaults: tasks/climb.py.
     terrain_boxes: bool = False
     terrain_box_tile: float = 0.0
     terrain_box_arc_segments: int = BOX_ARC_SEGMENTS
