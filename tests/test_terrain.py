@@ -332,8 +332,8 @@ def test_sphere_dropped_on_the_arc_rolls_to_the_floor(sphere_probe, request):
     else:
         floor = cell.floor_height(p[:, 0] - cx[0])
     # Never sank into the arc on the way down. The boxes' 4 slabs (terrain.BOX_ARC_SEGMENTS) bring the sphere down
-    # onto the floor at about 2.7 m/s with a kink, and MuJoCo's soft contact lets it into the floor for about 30 ms
-    # (6 chords: 7.9 mm; 12: 3.3 mm); docs/terrain.md weighs that against the boxes' speed.
+    # onto the floor at about 2.7 m/s with a kink, and MuJoCo's soft contact lets it briefly 7.0 mm into them (6
+    # chords, before the tangents: 7.9 mm; 12: 3.3 mm); docs/terrain.md weighs that against the boxes' speed.
     sink = 10e-3 if boxes else 5e-3
     assert np.all(p[:, 2] - floor > R - sink)
 
