@@ -31,11 +31,12 @@ def _scalar_tags(run_dir: Path) -> set[str]:
 
 @pytest.fixture(scope="module", params=["climb", "walk"])
 def trained(request, tmp_path_factory):
-    """A 2-iteration run of 8 worlds, then resumed for 2 more."""
+    """A 2-iteration run of 8 worlds, then resumed for 2 more. Episodes time out after 0.4 s (20 steps, inside the
+    first iteration's 24), so the Episode/ means are logged whether or not an untrained policy happens to fall."""
     task = request.param
     logdir = tmp_path_factory.mktemp(f"runs_{task}")
     assert train.main(["--task", task, "--num-envs", "8", "--max-iterations", "2", "--device", "cpu",
-                       "--logdir", str(logdir), "--run-name", "r"]) == 0
+                       "--logdir", str(logdir), "--run-name", "r", "--set", "env.episode_length_s=0.4"]) == 0
     run = logdir / task / "r"
     first = sorted(run.glob("model_*.pt"))
     assert train.main(["--resume", str(run), "--max-iterations", "2", "--device", "cpu"]) == 0
