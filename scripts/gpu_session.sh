@@ -5,8 +5,9 @@
 #   bash scripts/gpu_session.sh OUTDIR TRAIN_MINUTES [MEASUREMENT_STEP ...]
 # e.g. bash scripts/gpu_session.sh $OUT 6.5 boxes     (steps as in scripts/gpu_measurements.sh; none: train only)
 # Runs: logs/climb/$CLIMB_RUN and logs/$SECOND_TASK/$WALK_RUN (SECOND_TASK: walk by default; climb puts a second
-# climbing variant beside the first), resumed when their checkpoints came with the call (unpack the .tgz files of
-# the last chunk into logs/ first). Extra train.py options: $CLIMB_SET and $WALK_SET (--set items, the latter for
+# climbing variant beside the first; none: the climbing run alone), resumed when their checkpoints came with the
+# call (runs kept under checkpoints/ by scripts/keep_run.sh travel with the tree; or unpack the last chunk's .tgz
+# files into logs/ first). Extra train.py options: $CLIMB_SET and $WALK_SET (--set items, the latter for
 # the second run). Files written: measurements.tgz, TASK_RUN.tgz per run, train_*.log, session.log and
 # warp_cache_gpu.tgz.NN (the modules this machine compiled). The whole script keeps within $SESSION_S seconds
 # (default 540: a GPU call's 600 less the bundle's install): measurements are cut off past half of it, and the
@@ -59,15 +60,20 @@ s="$s train.actor.distribution_cfg.std_range=(0.25,1e6)"
 # the solver cap of 10 (the default for new runs since; runs saved before ran at 20): 28 % faster climbing steps
 s="$s env.sim.iterations=10"
 r="env.penalty_ramp_steps=12000 env.penalty_ramp_start=0.1"
-climb="${CLIMB_RUN:-boxes_lowstd_ramp}" walk="${WALK_RUN:-lowstd_ramp}"
+climb="${CLIMB_RUN:-braced}" walk="${WALK_RUN:-lowstd_ramp}"
+# a quarter of the climbing resets braced on the walls (docs/training.md: the policy never reached them on its own)
+climb_set="${CLIMB_SET:-env.terrain_boxes=true env.braced_start_share=0.25}"
 # shellcheck disable=SC2086  # the --set items are words
-bash scripts/train_chunk.sh climb "$climb" "$minutes" "$out" --set $s $r ${CLIMB_SET:-env.terrain_boxes=true} \
+bash scripts/train_chunk.sh climb "$climb" "$minutes" "$out" --set $s $r $climb_set \
     > /tmp/gpu_session_climb.log 2>&1 &
 pids=($!)
-# shellcheck disable=SC2086
-bash scripts/train_chunk.sh "${SECOND_TASK:-walk}" "$walk" "$minutes" "$out" --set $s $r ${WALK_SET:-} \
-    > /tmp/gpu_session_walk.log 2>&1 &
-pids+=($!)
+logs=(/tmp/gpu_session_climb.log)
+if [ "${SECOND_TASK:-walk}" != none ]; then
+    # shellcheck disable=SC2086
+    bash scripts/train_chunk.sh "${SECOND_TASK:-walk}" "$walk" "$minutes" "$out" --set $s $r ${WALK_SET:-} \
+        > /tmp/gpu_session_walk.log 2>&1 &
+    pids+=($!) logs+=(/tmp/gpu_session_walk.log)
+fi
 wait "${pids[@]}"  # not a bare wait: that would also wait for the tee of this script's own output
-tail -n 3 /tmp/gpu_session_climb.log /tmp/gpu_session_walk.log
+tail -n 3 "${logs[@]}"
 pack_new_modules

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Re-split the GPU bundle (.devbundle/p00..., made by shared/device/bundle.sh in chunks of 60 MiB) into chunks
+# that leave room for the working tree: a call carries at most 64 MiB with the tree, and the tree grows with the
+# runs kept under checkpoints/ (scripts/keep_run.sh). Rewrites the chunks and the manifest's count; install.sh is
+# unchanged (it installs once all chunks have arrived).
+#   bash scripts/devbundle_resplit.sh            chunk size: 63 MiB less the tracked tree, rounded down
+#   bash scripts/devbundle_resplit.sh 50         chunks of 50 MiB
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+[ -f .devbundle/manifest ] || { echo "devbundle_resplit.sh: no .devbundle/manifest; run bash ../shared/device/bundle.sh first" >&2; exit 1; }
+tree_mib=$(git ls-files -z | xargs -0 du -cb | tail -1 | awk '{print int($1 / 1048576) + 1}')
+size="${1:-$((63 - tree_mib))}"
+[ "$size" -ge 8 ] 2>/dev/null || { echo "devbundle_resplit.sh: chunk size must be a whole number of MiB >= 8 (got $size)" >&2; exit 2; }
+read -r want target < .devbundle/manifest
+have=$(ls .devbundle/p[0-9]* | wc -l)
+[ "$have" -eq "$want" ] || { echo "devbundle_resplit.sh: manifest names $want chunks, $have are here" >&2; exit 1; }
+tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
+cat .devbundle/p[0-9]* | split -b "${size}M" -d - "$tmp/p"
+rm -f .devbundle/p[0-9]*
+mv "$tmp"/p[0-9]* .devbundle/
+printf '%s %s\n' "$(ls .devbundle/p[0-9]* | wc -l)" "$target" > .devbundle/manifest
+echo "tracked tree ${tree_mib} MiB; chunks of ${size} MiB:"; ls -la .devbundle/p[0-9]*
