@@ -281,11 +281,29 @@ class KleiynEnv(VecEnv):
         self.world.solver.notify_model_changed(newton.ModelFlags.JOINT_DOF_PROPERTIES)
         joints = [robot.SPEC.joint(name) for name in idx.joint_names]
         arr = lambda values: wp.array(np.asarray(values, dtype=np.float32), dtype=float)  # noqa: E731
-        self.c_default = arr([j.default for j in joints])
+        self.c_default = arr(self._default_pose(joints))
         self.c_lower, self.c_upper = arr([j.lower for j in joints]), arr([j.upper for j in joints])
         self.c_kp, self.c_kd = arr([j.kp for j in joints]), arr([j.kd for j in joints])
         self.c_peak = arr([j.motor.peak_torque for j in joints])
         self.c_no_load = arr([j.motor.no_load_speed for j in joints])
+
+    def _default_pose(self, joints) -> list[float]:
+        """The joint targets of zero actions: the standing pose, or with ``default_brace_gap`` the braced stance."""
+        pose = {j.name: j.default for j in joints}
+        gap = getattr(self.cfg, "default_brace_gap", 0.0)  # the walking task has none
+        if gap:
+            try:
+                hip, knee = robot.braced_leg_angles(gap)
+            except ValueError as e:
+                raise ValueError(f"default_brace_gap {gap} m: {e}") from None
+            for leg in robot.LEGS:
+                sx = robot.LEG_SIGNS[leg][0]  # hind legs mirror the front ones
+                pose[f"{leg}_hip"], pose[f"{leg}_knee"] = sx * hip, sx * knee
+            for j in joints:
+                if not j.lower <= pose[j.name] <= j.upper:
+                    raise ValueError(f"default_brace_gap {gap} m puts {j.name} at {pose[j.name]:.3f} rad, outside its "
+                                     f"range {j.lower}..{j.upper}")
+        return [pose[j.name] for j in joints]
 
     def _setup_constants(self):
         cfg, t, idx = self.cfg, self.table, self.index

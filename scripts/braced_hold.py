@@ -5,7 +5,11 @@ targets put each foot ``beyond`` metres past its wall (tests/test_world.py's bra
 env's own action scale, joint limits, motor torque limits and randomised friction. Prints the waist height over 2 s
 and the largest action needed: how far a policy's outputs must move from zero to stay up.
 
-    python scripts/braced_hold.py [RUN_DIR] [--device cpu] [--worlds 4]
+``--gap G ...`` aims every world at the braced stance of one chimney G wide instead, whatever its own walls (what a
+default pose for climbing, blind to the wall, would hold at zero action), and ``--from-floor`` starts the worlds
+standing on the floor as training does. Both print the tilt (the body's gravity z, -1 level) and the falls as well.
+
+    python scripts/braced_hold.py [RUN_DIR] [--device cpu] [--worlds 4] [--gap 1.0 1.2] [--from-floor] [--seconds 2]
 """
 
 from __future__ import annotations
@@ -23,11 +27,11 @@ from kleiyn_newton.tasks import make_config
 from kleiyn_newton.world import RobotIndex
 
 
-def pressing_actions(env, beyond: float) -> np.ndarray:
-    """Per world, the actions whose targets put every foot ``beyond`` past its wall: the braced stance of a chimney
-    ``2 * beyond`` wider (World.braced_joint_q), in the action's joint order and units."""
+def pressing_actions(env, gaps: np.ndarray) -> np.ndarray:
+    """Per world, the actions whose targets are the braced stance of a chimney ``gaps`` wide
+    (World.braced_joint_q), in the action's joint order and units."""
     cells = env.buf.cell.numpy()
-    q = env.world.braced_joint_q(env.table.origins[cells], env.table.params["width"][cells] + 2.0 * beyond)
+    q = env.world.braced_joint_q(env.table.origins[cells], gaps)
     coords = [RobotIndex.ROOT_COORDS + env.index.joint(j.name) for j in robot.SPEC.actuated_joints]
     return ((q[:, coords] - env.c_default.numpy()) / env.cfg.control.action_scale).astype(np.float32)
 
@@ -37,28 +41,39 @@ def main() -> None:
     p.add_argument("run", nargs="?", help="a run directory whose config.json to use (default: the climb task's)")
     p.add_argument("--device", default="cpu")
     p.add_argument("--worlds", type=int, default=4)
-    p.add_argument("--beyond", type=float, nargs="+", default=[0.0, 0.05, 0.10, 0.15])
+    p.add_argument("--beyond", type=float, nargs="+", default=[0.0, 0.05, 0.10, 0.15],
+                   help="feet this far past each world's own walls [m]")
+    p.add_argument("--gap", type=float, nargs="+", help="instead of --beyond: the stance of one chimney this wide [m]")
+    p.add_argument("--from-floor", action="store_true", help="standing starts on the floor instead of braced ones")
+    p.add_argument("--seconds", type=float, default=2.0)
     args = p.parse_args()
     if args.run:
         env_cfg, train_cfg = tr.load_config(Path(args.run))
     else:
         env_cfg, train_cfg = make_config("climb"), tr.default_train_cfg("climb")
-    tr.apply_overrides(env_cfg, train_cfg, ["env.braced_start_share=1.0", f"env.num_envs={args.worlds}"])
+    share = 0.0 if args.from_floor else 1.0
+    tr.apply_overrides(env_cfg, train_cfg, [f"env.braced_start_share={share}", f"env.num_envs={args.worlds}"])
     env = KleiynEnv(env_cfg, args.device)
-    steps = round(2.0 / env.step_dt)
-    print(f"chimney widths {np.round(env.table.params['width'][env.buf.cell.numpy()], 2)} m, foot friction "
-          f"{env_cfg.randomization.foot_friction}, action scale {env_cfg.control.action_scale} rad")
-    for beyond in args.beyond:
+    steps = round(args.seconds / env.step_dt)
+    widths = env.table.params["width"][env.buf.cell.numpy()]
+    print(f"chimney widths {np.round(widths, 2)} m, foot friction {env_cfg.randomization.foot_friction}, action scale "
+          f"{env_cfg.control.action_scale} rad, {'standing' if args.from_floor else 'braced'} starts")
+    aims = [(f"a {g:.2f} m chimney's stance", np.full(env.num_envs, g)) for g in args.gap or []] or \
+        [(f"feet {b:.2f} m past the walls", widths + 2.0 * b) for b in args.beyond]
+    at = [round(t / env.step_dt) - 1 for t in (0.5, 1.0, 2.0, 4.0, 8.0) if t <= args.seconds]
+    for name, gaps in aims:
         env._restart_all()
-        a = pressing_actions(env, beyond)
-        z = np.zeros((steps, env.num_envs))
+        a = pressing_actions(env, gaps)
+        z, gz, falls = np.zeros((steps, env.num_envs)), np.zeros(env.num_envs), 0
         for s in range(steps):
             env.step(torch.as_tensor(a, device=env.device))
             z[s] = env.buf.base_pos.numpy()[:, 2]
-        at = [round(t / env.step_dt) - 1 for t in (0.5, 1.0, 2.0)]
-        print(f"feet {beyond:.2f} m past the walls: largest |action| {np.abs(a).max():.2f}; mean waist height "
-              f"{z[0].mean():.2f} m after the first step, {' '.join(f'{z[k].mean():.2f}' for k in at)} m at 0.5, 1, 2 s; "
-              f"lowest of any world {z.min():.2f} m")
+            falls += int(env.buf.fell.numpy().sum())
+        gz = env.buf.gravity_b.numpy()[:, 2]
+        print(f"{name}: largest |action| {np.abs(a).max():.2f}; mean waist height {z[0].mean():.2f} m after the "
+              f"first step, {' '.join(f'{z[k].mean():.2f}' for k in at)} m at "
+              f"{', '.join(f'{(k + 1) * env.step_dt:g}' for k in at)} s; lowest of any world {z.min():.2f} m; "
+              f"gravity z at the end {gz.mean():.2f} (-1: level); falls {falls}")
 
 
 if __name__ == "__main__":

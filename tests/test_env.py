@@ -693,6 +693,34 @@ def test_braced_starts_put_the_robot_on_the_walls_of_its_cell(small_climb_terrai
         KleiynEnv(climb_config(small_climb_terrain, braced_start_share=1.5), "cpu")
 
 
+def test_a_braced_default_pose_holds_the_robot_on_the_walls_at_zero_action(small_climb_terrain):
+    """default_brace_gap: zero actions target the braced stance of a chimney that wide. Its hip and knee targets put
+    each foot, by planar forward kinematics in numpy, BRACE_DROP below its hip and at that chimney's wall (front
+    feet forward, hind feet back); collars and waist keep the standing pose. On the walls (0.9 and 1.1 m, braced
+    starts) the feet then press 5-15 cm past them and hold the robot, where the standing pose lets it drop."""
+    gap = 1.2
+    env = KleiynEnv(climb_config(small_climb_terrain, braced_start_share=1.0, braced_start_height=(1.4, 1.6),
+                                 default_brace_gap=gap), "cpu")
+    default = dict(zip(env.index.joint_names, env.c_default.numpy()))
+    l1, l2 = robot.THIGH_LENGTH, robot.CALF_LENGTH
+    for leg in robot.LEGS:
+        sx = robot.LEG_SIGNS[leg][0]
+        hip, knee = sx * default[f"{leg}_hip"], sx * default[f"{leg}_knee"]  # hind legs: the mirror image
+        foot_x = -l1 * np.sin(hip) - l2 * np.sin(hip + knee)  # forward of the hip, for a front leg
+        foot_z = -l1 * np.cos(hip) - l2 * np.cos(hip + knee)
+        assert abs(foot_x - (gap / 2 - robot.FOOT_RADIUS - robot.HIP_X)) < 1e-6 and abs(foot_z + robot.BRACE_DROP) < 1e-6
+        assert default[f"{leg}_collar"] == 0.0
+    assert default[robot.WAIST_JOINT] == robot.SPEC.joint(robot.WAIST_JOINT).default
+    start, falls = env.world.joint_q()[:, 2].copy(), 0
+    for _ in range(50):  # 1 s
+        env.step(torch.zeros(N, env.num_actions))
+        falls += int(env.buf.fell.numpy().sum())
+    assert falls == 0
+    assert np.all(env.world.joint_q()[:, 2] > start - 0.15), (start, env.world.joint_q()[:, 2])
+    with pytest.raises(ValueError, match="default_brace_gap 3.0 m"):  # beyond the legs' reach
+        KleiynEnv(climb_config(small_climb_terrain, default_brace_gap=3.0), "cpu")
+
+
 def test_episodes_from_braced_starts_leave_the_curriculum_and_the_logs_alone():
     """The two kernels at a reset, by hand: two worlds end a successful episode (a success promotes), one of them
     from a braced start. That one keeps its level and its last logged episode; both clear their reward sums."""
