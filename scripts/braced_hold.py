@@ -64,7 +64,7 @@ def main() -> None:
     for name, gaps in aims:
         env._restart_all()
         a = pressing_actions(env, gaps)
-        z, gz, falls = np.zeros((steps, env.num_envs)), np.zeros(env.num_envs), 0
+        z, falls = np.zeros((steps, env.num_envs)), 0
         for s in range(steps):
             env.step(torch.as_tensor(a, device=env.device))
             z[s] = env.buf.base_pos.numpy()[:, 2]

@@ -699,8 +699,21 @@ def test_a_braced_default_pose_holds_the_robot_on_the_walls_at_zero_action(small
     feet forward, hind feet back); collars and waist keep the standing pose. On the walls (0.9 and 1.1 m, braced
     starts) the feet then press 5-15 cm past them and hold the robot, where the standing pose lets it drop."""
     gap = 1.2
-    env = KleiynEnv(climb_config(small_climb_terrain, braced_start_share=1.0, braced_start_height=(1.4, 1.6),
-                                 default_brace_gap=gap), "cpu")
+
+    def hold(default_brace_gap):
+        """Falls and the waist's drop over 1 s of zero actions from braced starts."""
+        env = KleiynEnv(climb_config(small_climb_terrain, braced_start_share=1.0, braced_start_height=(1.4, 1.6),
+                                     default_brace_gap=default_brace_gap), "cpu")
+        start, falls = env.world.joint_q()[:, 2].copy(), 0
+        for _ in range(50):
+            env.step(torch.zeros(N, env.num_actions))
+            falls += int(env.buf.fell.numpy().sum())
+        return env, falls, start - env.world.joint_q()[:, 2]
+
+    env, falls, drop = hold(gap)
+    assert falls == 0 and np.all(drop < 0.15), drop
+    standing_falls, standing_drop = hold(0.0)[1:]
+    assert standing_falls > 0 or np.max(standing_drop) > 0.5, standing_drop  # the standing pose does not hold
     default = dict(zip(env.index.joint_names, env.c_default.numpy()))
     l1, l2 = robot.THIGH_LENGTH, robot.CALF_LENGTH
     for leg in robot.LEGS:
@@ -711,12 +724,6 @@ def test_a_braced_default_pose_holds_the_robot_on_the_walls_at_zero_action(small
         assert abs(foot_x - (gap / 2 - robot.FOOT_RADIUS - robot.HIP_X)) < 1e-6 and abs(foot_z + robot.BRACE_DROP) < 1e-6
         assert default[f"{leg}_collar"] == 0.0
     assert default[robot.WAIST_JOINT] == robot.SPEC.joint(robot.WAIST_JOINT).default
-    start, falls = env.world.joint_q()[:, 2].copy(), 0
-    for _ in range(50):  # 1 s
-        env.step(torch.zeros(N, env.num_actions))
-        falls += int(env.buf.fell.numpy().sum())
-    assert falls == 0
-    assert np.all(env.world.joint_q()[:, 2] > start - 0.15), (start, env.world.joint_q()[:, 2])
     with pytest.raises(ValueError, match="default_brace_gap 3.0 m"):  # beyond the legs' reach
         KleiynEnv(climb_config(small_climb_terrain, default_brace_gap=3.0), "cpu")
 
