@@ -45,6 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default=None, help="cuda, cuda:N or cpu (default: cuda if available, else cpu)")
     p.add_argument("--no-waist", action="store_true", default=None, help="default: the run's robot variant")
     p.add_argument("--disturbances", action="store_true", help="keep training's pushes and external wrench")
+    p.add_argument("--braced-starts", type=float, default=0.0, metavar="SHARE",
+                   help="climb: share of episodes that start braced on the walls (default 0: standing on the floor, "
+                        "the paper's start, also for a policy trained with braced starts)")
     p.add_argument("--seed", type=int, default=1, help="random seed of the evaluation (default: 1)")
     p.add_argument("--out", default=None, help="output directory (default: RUN/play/DATE_TIME)")
     p.add_argument("--metrics-json", default=None, metavar="PATH", help="also write the metrics to this file")
@@ -71,6 +74,10 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"--radius {args.radius} m is outside what the chimney terrain supports (0 to 0.5 m)")
     if args.roughness is not None and not 0.0 <= args.roughness <= 0.1:
         raise UserError(f"--roughness {args.roughness} m is outside 0 to 0.1 m")
+    if not 0.0 <= args.braced_starts <= 1.0:
+        raise UserError(f"--braced-starts {args.braced_starts} must be a share within 0 and 1")
+    if any(item.split("=")[0] == "env.braced_start_share" for item in args.set):
+        raise UserError("play.py takes the share of braced starts as --braced-starts SHARE, not --set")
     print("kleiyn-newton: loading Newton, Warp and rsl-rl ...", flush=True)
     init_warp()
     import numpy as np  # noqa: PLC0415
@@ -111,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
             env, runner, trace = ev.climb_condition(
                 ckpt, train_env, train_cfg, width, values, num_envs=args.num_envs, duration=duration, device=device,
                 seed=args.seed, wall_length=args.wall_length, radius=args.radius, roughness=args.roughness,
-                disturbances=args.disturbances, torques=True, cache=CACHE_DIR)
+                disturbances=args.disturbances, braced_starts=args.braced_starts, torques=True, cache=CACHE_DIR)
             cfg = env.cfg
         else:
             n = args.num_envs * len(values)

@@ -41,10 +41,11 @@ def chimney_terrain(width: float, *, radius: float = 0.0, roughness: float | Non
 
 
 def eval_config(train_cfg: EnvConfig, *, num_envs: int, duration: float, terrain: str, commands: dict,
-                disturbances: bool = False) -> EnvConfig:
+                disturbances: bool = False, braced_starts: float = 0.0) -> EnvConfig:
     """The training configuration turned into an evaluation: fixed terrain (as meshes) and commands, no curriculum
-    moves, no pushes or external wrench (unless ``disturbances``); friction, masses and sensor noise as in
-    training."""
+    moves, no pushes or external wrench (unless ``disturbances``), climbs from the floor (the paper's start; a share
+    ``braced_starts`` braced on the walls instead, whatever share the policy trained with); friction, masses and
+    sensor noise as in training."""
     cfg = copy.deepcopy(train_cfg)
     cfg.num_envs = num_envs
     cfg.episode_length_s = duration
@@ -54,6 +55,8 @@ def eval_config(train_cfg: EnvConfig, *, num_envs: int, duration: float, terrain
     cfg.commands = commands
     cfg.command_resample_s = duration + 1.0  # never resampled within the episode
     cfg.curriculum = dataclasses.replace(cfg.curriculum, mode="fixed", start_level=0)
+    if hasattr(cfg, "braced_start_share"):  # the climbing task's
+        cfg.braced_start_share = braced_starts
     if not disturbances:
         cfg.randomization = dataclasses.replace(
             cfg.randomization, push_velocity=(0.0, 0.0), external_force=0.0, external_torque=0.0)
@@ -127,17 +130,18 @@ def rollout(env, policy, steps: int, recorder=None, torques: bool = False) -> di
 def climb_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, width: float, speeds: list[float], *,
                     num_envs: int, duration: float, device: str, seed: int, wall_length: float | None = None,
                     radius: float = 0.0, roughness: float | None = None, disturbances: bool = False,
-                    torques: bool = False, cache: Path):
+                    braced_starts: float = 0.0, torques: bool = False, cache: Path):
     """One evaluation chimney of ``width`` (arc radius ``radius``, wall ``roughness``: chimney_terrain's defaults):
     ``num_envs`` episodes for every commanded speed, all in parallel (world k * num_envs + i runs episode i of speed
-    k). Returns (env, runner, trace)."""
+    k), from the floor or, a share ``braced_starts`` of them, braced on the walls. Returns (env, runner, trace)."""
     from kleiyn_newton.cli import heartbeat  # noqa: PLC0415
     from kleiyn_newton.env import KleiynEnv  # noqa: PLC0415
 
     n = num_envs * len(speeds)
     terrain = str(chimney_terrain(width, radius=radius, roughness=roughness, length=wall_length, cache=cache))
     cfg = eval_config(train_env, num_envs=n, duration=duration, terrain=terrain,
-                      commands={"v_z": (min(speeds), max(speeds))}, disturbances=disturbances)
+                      commands={"v_z": (min(speeds), max(speeds))}, disturbances=disturbances,
+                      braced_starts=braced_starts)
     cfg.seed = seed
     print(f"wall {width:.2f} m: {n} worlds on {device} ...", flush=True)
     with heartbeat("building the environment"):

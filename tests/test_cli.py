@@ -155,6 +155,8 @@ def test_bad_input_gets_one_line_errors(trained, tmp_path):
     _one_line_error(_cli("play.py", "--checkpoint", str(run), "--radius", "-0.1"), "--radius")
     _one_line_error(_cli("play.py", "--checkpoint", str(run), "--roughness", "0.5"), "--roughness")
     _one_line_error(_cli("play.py", "--checkpoint", str(run), "--set", "train.algorithm.gamma=0.9"), "env.<field>")
+    _one_line_error(_cli("play.py", "--checkpoint", str(run), "--braced-starts", "1.5"), "--braced-starts")
+    _one_line_error(_cli("play.py", "--checkpoint", str(run), "--set", "env.braced_start_share=1.0"), "--braced-starts")
     _one_line_error(_cli("train.py", "--resume", str(tmp_path / "missing")), "not found")
     if task == "walk":
         # A walking policy (35 actor inputs) cannot drive the climbing task (33): refused before any rollout.
@@ -191,9 +193,13 @@ def test_evaluation_uses_the_specified_walls_whatever_the_training_terrain(tmp_p
     from kleiyn_newton.evaluation import eval_config
     from kleiyn_newton.tasks import make_config
 
-    trained_on = make_config("climb", terrain_boxes=True, fixed_radius=0.26)
+    trained_on = make_config("climb", terrain_boxes=True, fixed_radius=0.26, braced_start_share=0.25)
     cfg = eval_config(trained_on, num_envs=3, duration=4.0, terrain="/tmp/cell.usdc", commands={"vz": (0.5, 0.5)})
     assert not cfg.terrain_boxes and cfg.fixed_radius is None and cfg.terrain == "/tmp/cell.usdc"
+    # climbs from the floor, whatever share of braced starts the policy trained with, unless asked (--braced-starts)
+    assert cfg.braced_start_share == 0.0
+    assert eval_config(trained_on, num_envs=3, duration=4.0, terrain="/tmp/cell.usdc", commands={"vz": (0.5, 0.5)},
+                       braced_starts=1.0).braced_start_share == 1.0
     assert cfg.curriculum.mode == "fixed" and cfg.commands == {"vz": (0.5, 0.5)} and cfg.num_envs == 3
     assert cfg.command_resample_s > cfg.episode_length_s == 4.0
     assert trained_on.terrain_boxes  # the training config itself is left as it was
