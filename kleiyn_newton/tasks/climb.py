@@ -51,7 +51,9 @@ class ClimbConfig(EnvConfig):
     # The pose the actions are offsets from (not in the paper; 0: the standing pose, robot.DEFAULT_JOINT_POS): the
     # braced stance of a chimney this wide [m] (robot.braced_leg_angles), so that a policy's zero output presses the
     # feet into any narrower walls, as a walking policy's zero output stands. With 1.1-1.2 m zero actions held 7 of 8
-    # worlds on the first level's 0.9-1.1 m walls for 4 s (scripts/braced_hold.py --gap, docs/training.md).
+    # worlds on the first level's 0.9-1.1 m walls for 4 s (scripts/braced_hold.py --gap), but from the floor the
+    # feet push out against the arcs and fold the torso at the waist, whose motor a trained probe held at its peak
+    # torque (docs/training.md).
     default_brace_gap: float = 0.0
     fall_gravity_z: float = 0.2  # terminate when the gravity direction's z in the body frame exceeds this
     tracking_sigma: float = 0.01  # f(x, sigma) of the tracking term
