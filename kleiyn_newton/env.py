@@ -293,12 +293,9 @@ class KleiynEnv(VecEnv):
         gap = getattr(self.cfg, "default_brace_gap", 0.0)  # the walking task has none
         if gap:
             try:
-                hip, knee = robot.braced_leg_angles(gap)
+                pose = robot.braced_pose(gap)
             except ValueError as e:
                 raise ValueError(f"default_brace_gap {gap} m: {e}") from None
-            for leg in robot.LEGS:
-                sx = robot.LEG_SIGNS[leg][0]  # hind legs mirror the front ones
-                pose[f"{leg}_hip"], pose[f"{leg}_knee"] = sx * hip, sx * knee
             for j in joints:
                 if not j.lower <= pose[j.name] <= j.upper:
                     raise ValueError(f"default_brace_gap {gap} m puts {j.name} at {pose[j.name]:.3f} rad, outside its "

@@ -459,15 +459,24 @@ def link_frames(joint_pos: dict[str, float] | None = None, root_pitch: float = 0
     return frames
 
 
-def stance_pose(foot_x: float, height: float = STANDING_HEIGHT) -> dict[str, float]:
-    """Joint angles that put the feet at +-``foot_x`` fore and aft of the waist (collars at zero), ``height`` - the
-    foot radius below it: planar two-link inverse kinematics, knees bent their documented way."""
+def _legs_pose(hip: float, knee: float) -> dict[str, float]:
+    """The default pose with every front leg at (hip, knee) and the hind legs at their mirror image."""
     q = dict(zip(SPEC.joint_names, SPEC.default_joint_pos))
-    hip, knee = leg_ik(HIP_X - foot_x, height - FOOT_RADIUS)  # the foot sits inward of its hip
     for leg in LEGS:
         sx = LEG_SIGNS[leg][0]
         q[f"{leg}_hip"], q[f"{leg}_knee"] = sx * hip, sx * knee
     return q
+
+
+def stance_pose(foot_x: float, height: float = STANDING_HEIGHT) -> dict[str, float]:
+    """Joint angles that put the feet at +-``foot_x`` fore and aft of the waist (collars at zero), ``height`` - the
+    foot radius below it: planar two-link inverse kinematics, knees bent their documented way."""
+    return _legs_pose(*leg_ik(HIP_X - foot_x, height - FOOT_RADIUS))  # the foot sits inward of its hip
+
+
+def braced_pose(gap: float) -> dict[str, float]:
+    """Joint angles of the braced stance in a chimney ``gap`` wide (braced_leg_angles; collars and waist at zero)."""
+    return _legs_pose(*braced_leg_angles(gap))
 
 
 def spawn_pose(fold: float = 0.0, foot_x: float = HIP_X) -> tuple[dict[str, float], float]:

@@ -367,17 +367,15 @@ class World:
 
     def braced_joint_q(self, origins: np.ndarray, gaps: np.ndarray) -> np.ndarray:
         """Coordinates (worlds x coords) of a braced stance at ``origins`` (the waist's position): level, torso
-        straight, every foot touching its wall of a chimney ``gaps`` wide (robot.braced_leg_angles)."""
+        straight, every foot touching its wall of a chimney ``gaps`` wide (robot.braced_pose)."""
         idx = self.index
         q = np.zeros((len(origins), idx.coords_per_world))
         q[:, :3] = origins
         q[:, 6] = 1.0  # identity orientation, xyzw
         for w, gap in enumerate(gaps):
-            hip, knee = spec_mod.braced_leg_angles(float(gap))
-            for leg in spec_mod.LEGS:
-                sx = spec_mod.LEG_SIGNS[leg][0]
-                q[w, RobotIndex.ROOT_COORDS + idx.joint(f"{leg}_hip")] = sx * hip
-                q[w, RobotIndex.ROOT_COORDS + idx.joint(f"{leg}_knee")] = sx * knee
+            pose = spec_mod.braced_pose(float(gap))
+            for name in idx.joint_names:
+                q[w, RobotIndex.ROOT_COORDS + idx.joint(name)] = pose[name]
         return q
 
     # -- stepping ----------------------------------------------------------------------------------------------

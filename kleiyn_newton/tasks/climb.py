@@ -49,7 +49,7 @@ class ClimbConfig(EnvConfig):
     braced_start_share: float = 0.0
     braced_start_height: tuple[float, float] = (1.3, 2.0)
     # The pose the actions are offsets from (not in the paper; 0: the standing pose, robot.DEFAULT_JOINT_POS): the
-    # braced stance of a chimney this wide [m] (robot.braced_leg_angles), so that a policy's zero output presses the
+    # braced stance of a chimney this wide [m] (robot.braced_pose), so that a policy's zero output presses the
     # feet into any narrower walls, as a walking policy's zero output stands. With 1.1-1.2 m zero actions held 7 of 8
     # worlds on the first level's 0.9-1.1 m walls for 4 s (scripts/braced_hold.py --gap), but from the floor the
     # feet push out against the arcs and fold the torso at the waist, whose motor a trained probe held at its peak
