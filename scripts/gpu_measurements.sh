@@ -6,9 +6,9 @@
 # default /tmp/site, is the main prefix whose other packages it may use). Also: terrain (flat vs the chimney's
 # meshes and boxes), boxes (flat vs per-world boxes only), boxes_env (the climbing env and PPO on smooth and tiled
 # boxes), boxes_tiles (6 slabs, tiled walls), tangent (the default boxes, 4 slabs on tangents with 1 m tiles, beside
-# 5 and 6 slabs, and the climbing env on them), variants (the env step on the meshes at 4096 worlds under settings the
-# profile said may pay: contact gap, solver iterations; the default boxes at 16384) and mjlab (only the walking task
-# beside mjlab). Each writes a JSON file and appends its table to OUTDIR/measurements.log; a failing step does not
+# 5 and 6 slabs, and the climbing env on them), defaults (the climbing env as trained, at 16384 worlds; PPO at
+# 4096), variants (the env step on the meshes at 4096 worlds under settings the profile said may pay: contact gap,
+# solver iterations; the default boxes at 16384) and mjlab (only the walking task beside mjlab). Each writes a JSON file and appends its table to OUTDIR/measurements.log; a failing step does not
 # stop the others. On machines that may be taken back mid-run, run the steps as separate commands.
 set -u
 out="${1:-${OUT:-measurements}}"
@@ -84,12 +84,17 @@ for step in $steps; do
             --json "$out/env_gap2cm.json"
         # the climbing env's default boxes at 16384 worlds
         run $v --scenario env --task climb --worlds 16384 --json "$out/env_boxes_16384.json" ;;
+    defaults)  # the climbing env as trained now (4 tangent slabs with 1 m tiles, the solver cap of 10) at 16384
+        # worlds, and PPO on it at 4096
+        run $v --scenario env --task climb --worlds 16384 --json "$out/env_climb_16384.json"
+        run python -m kleiyn_newton.bench --scenario train --task climb --worlds 4096 --iterations 5 \
+            --json "$out/train_climb.json" ;;
     mjlab)  # our walking env step and training next to mjlab's Go1 flat velocity task, same world counts
         m="--mjlab $mjlab_prefix --mjlab-deps ${MJLAB_DEPS:-/tmp/site}"
         run $b --scenario env --task walk --worlds 4096 16384 $m --json "$out/mjlab_env.json"
         run python -m kleiyn_newton.bench --scenario train --task walk --worlds 4096 --iterations 5 $m \
             --json "$out/mjlab_train.json" ;;
-    *) echo "unknown step $step (stand, terrain, boxes, boxes_tiles, tangent, boxes_env, env, train, variants, mjlab)" >&2
+    *) echo "unknown step $step (stand, terrain, boxes, boxes_tiles, tangent, boxes_env, env, train, variants, defaults, mjlab)" >&2
        exit 2 ;;
     esac
 done
