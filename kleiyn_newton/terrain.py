@@ -140,9 +140,9 @@ def chimney_walls(cell: ChimneyCell, centre=(0.0, 0.0)) -> tuple[trimesh.Trimesh
 
 
 # Four slabs stay within 11.2 mm of the r = 0.3 m ellipse, never inside it, and meet the floor at 18 degrees (6:
-# 5.1 mm and 10 degrees; 12: 1.3 mm and 4 degrees; see arc_slab_faces). On an H100 4096 robots standing on 4 slabs (then
-# chords) and 1 m wall tiles ran at 73 % of flat ground, on 6 and 0.5 m tiles at 59 %: the contacts the standing feet
-# make with close slabs, not the box count, set the rate (docs/terrain.md, "Slabs and tiles").
+# 5.1 mm and 10 degrees; 12: 1.3 mm and 4 degrees; see arc_slab_faces). On an H100 4096 robots standing on 4 slabs
+# and 1 m wall tiles ran at 74 % of flat ground, on 5 at 69 %, on 6 and 0.5 m tiles at 62 %: the contacts the standing
+# feet make with close slabs, not the box count, set the rate (docs/terrain.md, "Tangent slabs").
 BOX_ARC_SEGMENTS = 4
 BOX_FIELDS = ("x", "y", "z", "pitch", "hx", "hy", "hz")  # one row of cell_boxes
 

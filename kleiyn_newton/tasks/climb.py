@@ -33,9 +33,9 @@ class ClimbConfig(EnvConfig):
     task: str = "climb"
     terrain: str = "climb_grid"
     # The chimney as per-world boxes (MuJoCo's collision), terrain.BOX_ARC_SEGMENTS slabs per arc and the walls in 1 m
-    # tiles that carry the roughness: on an H100 the env step ran at 338 k env-steps/s at 4096 worlds (with the slabs
-    # still chords; 6 slabs and 0.5 m tiles: 316 k), the meshes (Newton's pipeline) at 61 k (docs/terrain.md,
-    # docs/performance.md). The meshes stay the terrain that play.py evaluates on.
+    # tiles that carry the roughness: on an H100 the env step ran at 351 k env-steps/s at 4096 worlds, the meshes
+    # (Newton's pipeline) at 61 k (docs/terrain.md, docs/performance.md). The meshes stay the terrain that play.py
+    # evaluates on.
     terrain_boxes: bool = True
     terrain_box_tile: float = 1.0
     commands: dict[str, tuple[float, float]] = field(default_factory=lambda: {"v_z": (0.0, 0.6)})
