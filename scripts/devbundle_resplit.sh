@@ -15,6 +15,20 @@ read -r want target < .devbundle/manifest
 have=$(ls .devbundle/p[0-9]* | wc -l)
 [ "$have" -eq "$want" ] || { echo "devbundle_resplit.sh: manifest names $want chunks, $have are here" >&2; exit 1; }
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
+# Every dependency in pyproject.toml that the GPU host's image lacks must be in the bundle (the host has torch,
+# numpy, matplotlib, tensorboard and onnx; docs/training.md): a missing one costs a call that fails on the host.
+cat .devbundle/p[0-9]* | tar tf - > "$tmp/wheels"
+missing=$(python3 - "$tmp/wheels" <<'PY'
+import re, sys, tomllib
+host = {"torch", "numpy", "matplotlib", "tensorboard", "onnx"}
+norm = lambda n: re.sub(r"[-_.]+", "_", n).lower()
+deps = tomllib.load(open("pyproject.toml", "rb"))["project"]["dependencies"]
+wheels = {norm(w.split("-")[0]) for w in open(sys.argv[1]).read().split()}
+name = lambda d: norm(re.match(r"[A-Za-z0-9_.-]+", d).group())
+print(" ".join(f"'{d}'" for d in deps if name(d) not in host | wheels))
+PY
+)
+[ -z "$missing" ] || { echo "devbundle_resplit.sh: the bundle lacks pyproject's $missing: bash ../shared/device/bundle.sh $missing" >&2; exit 1; }
 cat .devbundle/p[0-9]* | split -b "${size}M" -d - "$tmp/p"
 rm -f .devbundle/p[0-9]*
 mv "$tmp"/p[0-9]* .devbundle/

@@ -1,8 +1,11 @@
 """scripts/keep_run.sh: a chunk's archive kept under checkpoints/ with only its newest checkpoint, never replaced by
-an older one, and one-line errors on what is not such an archive."""
+an older one, and one-line errors on what is not such an archive. scripts/devbundle_resplit.sh: the GPU bundle
+re-split losslessly, and refused when it lacks one of pyproject's dependencies."""
 
 from __future__ import annotations
 
+import io
+import shutil
 import subprocess
 import tarfile
 from pathlib import Path
@@ -56,3 +59,53 @@ def test_keep_run_rejects_what_is_not_a_chunk_archive(tmp_path):
     bad = _keep(tmp_path, stray)
     assert bad.returncode != 0 and "config.json" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "checkpoints").exists()
+
+
+def _bundle(root: Path, wheels: list[str]) -> bytes:
+    """A checkout at root (the script, pyproject.toml, git) with .devbundle/ as bundle.sh writes it: a tar of the
+    wheels split into 3 chunks, and the manifest. Returns the tar's bytes."""
+    (root / "scripts").mkdir(parents=True)
+    shutil.copy(REPO / "scripts/devbundle_resplit.sh", root / "scripts")
+    shutil.copy(REPO / "pyproject.toml", root)
+    subprocess.run(["git", "init", "-q"], cwd=root, check=True)
+    subprocess.run(["git", "add", "."], cwd=root, check=True)
+    buf = io.BytesIO()
+    with tarfile.open(fileobj=buf, mode="w") as tar:
+        for w in wheels:
+            data = w.encode() * 4000  # distinct bytes per wheel, so that a lossy re-split shows
+            info = tarfile.TarInfo(w)
+            info.size = len(data)
+            tar.addfile(info, io.BytesIO(data))
+    blob = buf.getvalue()
+    (root / ".devbundle").mkdir()
+    third = len(blob) // 3 + 1
+    for i in range(3):
+        (root / ".devbundle" / f"p{i:02d}").write_bytes(blob[i * third:(i + 1) * third])
+    (root / ".devbundle" / "manifest").write_text("3 /tmp/site\n")
+    return blob
+
+
+# one wheel per pyproject dependency that the GPU host lacks (it has torch, numpy, matplotlib, tensorboard, onnx)
+WHEELS = ["warp_lang-1.19.0-py3-none-manylinux_2_28_x86_64.whl", "newton-1.8.0-py3-none-any.whl",
+          "mujoco_warp-3.17.0-py3-none-any.whl", "mujoco-3.17.0-cp312-cp312-manylinux_2_28_x86_64.whl",
+          "newton_usd_schemas-0.6.0-py3-none-any.whl", "usd_core-26.8-cp312-none-manylinux_2_28_x86_64.whl",
+          "rsl_rl_lib-5.5.1-py3-none-any.whl", "tensordict-0.15.7-py3-none-any.whl", "trimesh-5.2.5-py3-none-any.whl"]
+
+
+def test_devbundle_resplit_keeps_the_bytes_and_counts_the_chunks(tmp_path):
+    blob = _bundle(tmp_path, WHEELS)
+    done = subprocess.run(["bash", "scripts/devbundle_resplit.sh", "8"], cwd=tmp_path, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    chunks = sorted((tmp_path / ".devbundle").glob("p[0-9]*"))
+    assert b"".join(c.read_bytes() for c in chunks) == blob
+    assert (tmp_path / ".devbundle/manifest").read_text() == f"{len(chunks)} /tmp/site\n"
+
+
+def test_devbundle_resplit_refuses_a_bundle_without_a_dependency(tmp_path):
+    # the twelfth session's bundle: no newton-usd-schemas, so add_usd failed on the GPU host
+    _bundle(tmp_path, [w for w in WHEELS if not w.startswith("newton_usd_schemas")])
+    before = sorted(p.read_bytes() for p in (tmp_path / ".devbundle").glob("p[0-9]*"))
+    bad = subprocess.run(["bash", "scripts/devbundle_resplit.sh"], cwd=tmp_path, capture_output=True, text=True)
+    assert bad.returncode != 0 and len(bad.stderr.strip().splitlines()) == 1
+    assert "newton-usd-schemas==0.6.0" in bad.stderr and "warp" not in bad.stderr
+    assert sorted(p.read_bytes() for p in (tmp_path / ".devbundle").glob("p[0-9]*")) == before  # left as it was
