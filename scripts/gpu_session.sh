@@ -20,8 +20,14 @@ session_s="${SESSION_S:-540}"
 mkdir -p "$out"
 exec > >(tee -a "$out/session.log") 2>&1
 export PYTHONUNBUFFERED=1
-if compgen -G ".devbundle/wcache/warp_cache*.tgz.*" > /dev/null; then
-    bash scripts/warp_cache.sh collect .devbundle/wcache && bash scripts/warp_cache.sh unpack
+# the kernel caches carried: the project's (.devbundle/wcache) and mjlab's (.mjlab_whl, scripts/mjlab_bundle.sh)
+for d in .devbundle/wcache .mjlab_whl; do
+    if compgen -G "$d/warp_cache*.tgz.*" > /dev/null; then bash scripts/warp_cache.sh collect "$d"; fi
+done
+bash scripts/warp_cache.sh unpack
+# mjlab's wheels, when carried, into the prefix where gpu_measurements.sh looks for it
+if compgen -G ".mjlab_whl/*.whl" > /dev/null && [ ! -d /tmp/site_mjlab/mjlab ]; then
+    python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site_mjlab .mjlab_whl/*.whl
 fi
 touch /tmp/gpu_session.mark
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
