@@ -8,8 +8,9 @@
 # boxes), boxes_tiles (6 slabs, tiled walls), tangent (the default boxes, 4 slabs on tangents with 1 m tiles, beside
 # 5 and 6 slabs, and the climbing env on them), defaults (the climbing env as trained, at 16384 worlds; PPO at
 # 4096), variants (the env step on the meshes at 4096 worlds under settings the profile said may pay: contact gap,
-# solver iterations; the default boxes at 16384) and mjlab (only the walking task beside mjlab). Each writes a JSON file and appends its table to OUTDIR/measurements.log; a failing step does not
-# stop the others. On machines that may be taken back mid-run, run the steps as separate commands.
+# solver iterations; the default boxes at 16384) and mjlab (only the walking task beside mjlab). Each writes a JSON
+# file and appends its table to OUTDIR/measurements.log; a failing step does not stop the others. On machines that
+# may be taken back mid-run, run the steps as separate commands.
 set -u
 out="${1:-${OUT:-measurements}}"
 shift || true
