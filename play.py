@@ -5,7 +5,9 @@ latest checkpoint).
 Climbing: one chimney per --wall-width (by default sharp corners, r = 0, and the last training level's roughness;
 --radius 0.3 --roughness 0 is the curriculum's first level), every --vz commanded in parallel, --num-envs episodes
 per condition, foot friction and masses randomised as in training (no pushes or external wrench unless
---disturbances). Walking: flat ground, forward speed commands --vx.
+--disturbances). Walking: forward speed commands --vx on --ground flat, or on stairs of --step-height risers
+(stairs_up: from a pit, climbing out; stairs_down: from a plateau, descending), where an episode that crosses 3
+risers without falling counts as over the stairs.
 
 Writes into --out (default RUN/play/DATE_TIME): metrics.json (also --metrics-json PATH), plots (climb.png: z(t)
 and v_z(t); walk.png: commanded vs actual v_x), rollout.usda (a USD animation of one episode; any USD viewer
@@ -40,6 +42,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="climb: wall roughness amplitude [m] (default: the last training level's)")
     p.add_argument("--vz", type=float, nargs="+", default=None, help="climb: commanded v_z [m/s] (default: 0.5)")
     p.add_argument("--vx", type=float, nargs="+", default=None, help="walk: commanded v_x [m/s] (default: 0.5 1.0)")
+    p.add_argument("--ground", choices=["flat", "stairs_up", "stairs_down"], default="flat",
+                   help="walk: the ground (default: flat)")
+    p.add_argument("--step-height", type=float, default=0.15,
+                   help="walk: riser height of --ground stairs_* [m] (default: 0.15, the paper's outdoor steps)")
     p.add_argument("--duration", type=float, default=None, help="seconds per episode (default: climb 10, walk 8)")
     p.add_argument("--num-envs", type=int, default=16, help="episodes per condition (default: 16)")
     p.add_argument("--device", default=None, help="cuda, cuda:N or cpu (default: cuda if available, else cpu)")
@@ -74,6 +80,8 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"--radius {args.radius} m is outside what the chimney terrain supports (0 to 0.5 m)")
     if args.roughness is not None and not 0.0 <= args.roughness <= 0.1:
         raise UserError(f"--roughness {args.roughness} m is outside 0 to 0.1 m")
+    if not 0.02 <= args.step_height <= 0.25:
+        raise UserError(f"--step-height {args.step_height} m is outside 0.02 to 0.25 m")
     if not 0.0 <= args.braced_starts <= 1.0:
         raise UserError(f"--braced-starts {args.braced_starts} must be a share within 0 and 1")
     if any(item.split("=")[0] == "env.braced_start_share" for item in args.set):
@@ -93,6 +101,8 @@ def main(argv: list[str] | None = None) -> int:
     task = args.task or train_env.task
     if task != train_env.task:
         raise UserError(f"checkpoint {ckpt} is a {train_env.task!r} policy, not {task!r}")
+    if task == "climb" and args.ground != "flat":
+        raise UserError("--ground is the walking evaluation's; a climbing policy is evaluated in chimneys")
     if args.no_waist is not None:
         train_env.waist = not args.no_waist
     if any(not item.startswith("env.") for item in args.set):
@@ -123,10 +133,14 @@ def main(argv: list[str] | None = None) -> int:
         else:
             n = args.num_envs * len(values)
             commands = {"v_x": (min(values), max(values)), "v_y": (0.0, 0.0), "omega_z": (0.0, 0.0)}
-            cfg = ev.eval_config(train_env, num_envs=n, duration=duration, terrain="flat", commands=commands,
+            stairs = args.ground.startswith("stairs")
+            reach = max(abs(v) for v in values) * duration  # the farthest an episode can walk at its command
+            ground = str(ev.stairs_terrain(args.ground, args.step_height, reach, cache=CACHE_DIR)) if stairs else "flat"
+            cfg = ev.eval_config(train_env, num_envs=n, duration=duration, terrain=ground, commands=commands,
                                  disturbances=args.disturbances)
             cfg.seed = args.seed
-            print(f"flat ground: {n} worlds on {device} ...", flush=True)
+            where = f"{args.ground} ({args.step_height * 1000:.0f} mm risers)" if stairs else "flat ground"
+            print(f"{where}: {n} worlds on {device} ...", flush=True)
             with heartbeat("building the environment"):
                 env = KleiynEnv(cfg, device)
             runner, policy = ev.load_policy(ckpt, env, train_cfg)
@@ -143,7 +157,9 @@ def main(argv: list[str] | None = None) -> int:
                 groups.append((f"w {width:.2f} m, v_z {v:.2f} m/s", trace, rows, v))
             else:
                 metrics = ev.walk_metrics(trace, rows, full_cmd)
-                cond = {"task": task, "vx_ref_mps": v, "duration_s": duration}
+                if stairs:
+                    metrics |= ev.stairs_metrics(trace, rows, args.step_height, up=args.ground == "stairs_up")
+                cond = {"task": task, "ground": args.ground, "vx_ref_mps": v, "duration_s": duration}
                 groups.append((f"v_x {v:.2f} m/s", trace, rows, full_cmd))
             load = ev.joint_load(trace, rows)
             results.append({**cond, **metrics, "hardest_joint": max(load, key=lambda j: load[j]["mean_over_rated"])})
@@ -151,7 +167,10 @@ def main(argv: list[str] | None = None) -> int:
         if record_cfg is None:
             record_cfg = cfg
     # -- outputs --
-    plot = ev.plot_climb(groups, out / "climb.png") if task == "climb" else ev.plot_walk(groups, out / "walk.png")
+    if task == "climb":
+        plot = ev.plot_climb(groups, out / "climb.png")
+    else:
+        plot = ev.plot_walk(groups, out / "walk.png", heights=args.ground != "flat")
     with_load = [{**r, "joint_load": load} for r, load in zip(results, loads)]
     ev.write_json(out / "metrics.json", with_load)
     if args.metrics_json:

@@ -40,6 +40,19 @@ def chimney_terrain(width: float, *, radius: float = 0.0, roughness: float | Non
     return path
 
 
+def stairs_terrain(kind: str, step: float, reach: float, *, cache: Path) -> Path:
+    """A single walking evaluation cell of stairs (terrain.walk_eval_grid) as USD: ``stairs_up`` starts the robot
+    in a pit to climb out of, ``stairs_down`` on a plateau to descend from. The stairs go on for ``reach`` metres
+    from the start (rounded up to whole metres), so that no episode reaches the drop at the cell's edge."""
+    from kleiyn_newton.assets.terrain import write_terrain_usd  # noqa: PLC0415
+
+    size = 2.0 * math.ceil(reach + 1.0)
+    path = cache / f"terrain_walk_{kind}_step{step:.3f}_size{size:.0f}.usdc"
+    if not path.is_file():
+        write_terrain_usd(T.walk_eval_grid(kind, step, size), path)
+    return path
+
+
 def eval_config(train_cfg: EnvConfig, *, num_envs: int, duration: float, terrain: str, commands: dict,
                 disturbances: bool = False, braced_starts: float = 0.0) -> EnvConfig:
     """The training configuration turned into an evaluation: fixed terrain (as meshes) and commands, no curriculum
@@ -233,6 +246,19 @@ def walk_metrics(tr: dict, rows: np.ndarray, command: np.ndarray) -> dict:
     }
 
 
+STAIRS_SUCCESS_STEPS = 3  # risers an episode must climb (or descend) without falling to count as over the stairs
+
+
+def stairs_metrics(tr: dict, rows: np.ndarray, step: float, up: bool) -> dict:
+    """Over stairs of ``step`` risers: how many risers each episode's waist rose (``up``) or fell by, at most, and
+    the share of episodes that crossed STAIRS_SUCCESS_STEPS of them without a fall."""
+    alive = tr["alive"][:, rows]
+    rise = np.where(alive, tr["z"][:, rows] - tr["z0"][rows], np.nan) * (1.0 if up else -1.0)
+    crossed = np.maximum(np.nan_to_num(np.nanmax(rise, axis=0), nan=0.0), 0.0) / step
+    success = (crossed >= STAIRS_SUCCESS_STEPS - 0.5) & ~tr["fell"][rows]  # half a riser of slack for the stance
+    return {"step_height_m": step, "steps_crossed": float(crossed.mean()), "stairs_success_rate": float(success.mean())}
+
+
 # -- plots ----------------------------------------------------------------------------------------------------------
 
 
@@ -257,18 +283,26 @@ def plot_climb(groups: list[tuple[str, dict, np.ndarray, float]], path: Path) ->
     return save(fig, path)
 
 
-def plot_walk(groups: list[tuple[str, dict, np.ndarray, np.ndarray]], path: Path) -> Path:
+def plot_walk(groups: list[tuple[str, dict, np.ndarray, np.ndarray]], path: Path, heights: bool = False) -> Path:
+    """Commanded against actual v_x per condition (median and interquartile band over episodes); ``heights`` (on
+    stairs) adds the waist's height over its start, z(t) - z(0)."""
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, axes = plt.subplots(2 if heights else 1, 1, figsize=(8, 6.5 if heights else 4), sharex=True, squeeze=False)
+    ax = axes[0, 0]
     colors = plt.cm.viridis(np.linspace(0, 0.9, max(1, len(groups))))
     for (label, tr, rows, command), color in zip(groups, colors):
         t = (np.arange(tr["vx"].shape[0]) + 1) * tr["dt"]
         band(ax, t, tr["vx"][:, rows], tr["alive"][:, rows], f"actual, {label}", color)
         ax.axhline(command[rows[0], 0], color=color, linestyle=":", linewidth=1.2, label=f"commanded, {label}")
-    ax.set_xlabel("time [s]")
+        if heights:
+            band(axes[1, 0], t, tr["z"][:, rows] - tr["z0"][rows], tr["alive"][:, rows], label, color)
     ax.set_ylabel("forward velocity v_x [m/s]")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
+    if heights:
+        axes[1, 0].set_ylabel("waist height over its start [m]")
+        axes[1, 0].grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
     return save(fig, path)
 
 

@@ -501,15 +501,19 @@ def walk_cell(cfg: WalkGridConfig, level: int, column: int, centre=(0.0, 0.0)):
     return None, lambda x, y: np.zeros(np.broadcast(np.asarray(x), np.asarray(y)).shape)
 
 
-def walk_grid(cfg: WalkGridConfig = WalkGridConfig(), name: str = "walk_grid") -> TerrainGrid:
-    """Types (columns) along y, levels along x; the cells tile the plane edge to edge. Robots start at the centre
-    of their cell in the default pose, their waist STANDING_HEIGHT above the highest ground under their feet."""
+def walk_grid(cfg: WalkGridConfig = WalkGridConfig(), name: str = "walk_grid",
+              columns: tuple[str, ...] = WALK_COLUMNS) -> TerrainGrid:
+    """Types (columns, of WALK_COLUMNS) along y, levels along x; the cells tile the plane edge to edge. Robots start
+    at the centre of their cell in the default pose, their waist STANDING_HEIGHT above the highest ground under their
+    feet."""
+    if unknown := set(columns) - set(WALK_COLUMNS):
+        raise ValueError(f"walking terrain types {sorted(unknown)}: not among {WALK_COLUMNS}")
     origins, meshes, level, column, step, rough = [], [], [], [], [], []
     feet = np.array([link_frames()[f][0] for f in FOOT_LINKS])
     for k in range(cfg.levels):
-        for c, kind in enumerate(WALK_COLUMNS):
-            centre = ((k - (cfg.levels - 1) / 2) * cfg.cell_size, (c - (len(WALK_COLUMNS) - 1) / 2) * cfg.cell_size)
-            mesh, height = walk_cell(cfg, k, c, centre)
+        for c, kind in enumerate(columns):
+            centre = ((k - (cfg.levels - 1) / 2) * cfg.cell_size, (c - (len(columns) - 1) / 2) * cfg.cell_size)
+            mesh, height = walk_cell(cfg, k, WALK_COLUMNS.index(kind), centre)
             if mesh is not None:
                 meshes.append((f"L{k:02d}_C{c:02d}_{kind}", mesh))
             ground = max(0.0, float(np.max(height(feet[:, 0], feet[:, 1]))))
@@ -522,7 +526,7 @@ def walk_grid(cfg: WalkGridConfig = WalkGridConfig(), name: str = "walk_grid") -
     return TerrainGrid(
         name=name,
         num_levels=cfg.levels,
-        num_columns=len(WALK_COLUMNS),
+        num_columns=len(columns),
         origins=np.asarray(origins),
         level=np.asarray(level),
         column=np.asarray(column),
@@ -534,5 +538,15 @@ def walk_grid(cfg: WalkGridConfig = WalkGridConfig(), name: str = "walk_grid") -
             "spawn_foot_x": np.full(n, HIP_X),
         },
         meshes=meshes,
-        column_names=WALK_COLUMNS,
+        column_names=tuple(columns),
     )
+
+
+def walk_eval_grid(kind: str, step: float, size: float = WalkGridConfig.cell_size,
+                   cfg: WalkGridConfig = WalkGridConfig()) -> TerrainGrid:
+    """One walking cell for evaluations: ``kind`` (stairs_up, stairs_down) with every riser ``step`` high, ``size``
+    wide (the stairs end in a drop to the ground at its edge: make it wider than an episode walks)."""
+    if not kind.startswith("stairs"):
+        raise ValueError(f"walk_eval_grid builds stairs, not {kind!r} (flat ground needs no terrain)")
+    one = replace(cfg, levels=1, step_min=step, step_max=step, cell_size=size)
+    return walk_grid(one, name="walk_eval", columns=(kind,))

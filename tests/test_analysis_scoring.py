@@ -69,3 +69,21 @@ def test_velocity_error_integral_by_hand():
     tr["vz"] = np.array([[0.5, 0.0], [0.3, 0.5], [7.0, 1.0], [7.0, 0.5]])
     # world 0: (0.5-0.5)^2 + (0.3-0.5)^2 = 0.04 over its 2 steps; world 1: 0.25 + 0 + 0.25 + 0 = 0.5; dt 0.5 s
     assert ev.velocity_error_integral(tr, np.array([0, 1]), 0.5) == pytest.approx((0.04 + 0.5) / 2 * 0.5)
+
+
+def test_stairs_metrics_by_hand():
+    """Risers crossed: the waist's largest rise (up) or drop (down) from its start over the episode's steps, in
+    risers; over the stairs: 3 risers (less half a riser's slack) without a fall."""
+    tr = {
+        "z0": np.array([0.4, 0.4, 0.4]),
+        # world 0 rises 0.45 m by step 2; world 1 rises 0.6 m at step 1, then fell (its step 2 is masked);
+        # world 2 first dips below its start, then rises 0.2 m
+        "z": np.array([[0.55, 1.0, 0.3], [0.7, 1.0, 0.5], [0.85, 9.0, 0.6]]),
+        "alive": np.array([[1, 1, 1], [1, 1, 1], [1, 0, 1]], dtype=bool),
+        "fell": np.array([False, True, False]),
+    }
+    up = ev.stairs_metrics(tr, np.arange(3), 0.15, up=True)
+    assert up["steps_crossed"] == pytest.approx((3.0 + 4.0 + 0.2 / 0.15) / 3)
+    assert up["stairs_success_rate"] == pytest.approx(1 / 3)  # world 1 got higher, but fell
+    down = ev.stairs_metrics(tr, np.arange(3), 0.1, up=False)  # only world 2 went below its start, by 0.1 m
+    assert down["steps_crossed"] == pytest.approx(1.0 / 3) and down["stairs_success_rate"] == 0.0

@@ -96,6 +96,15 @@ def test_play_writes_metrics_plots_recording_and_a_matching_export(trained, tmp_
     else:
         assert "velocity_tracking_error_mps" in metrics[0]
         assert (out / "walk.png").stat().st_size > 10_000
+        # Over stairs: the stairs' metrics beside the walking ones, z(t) under v_x(t) in the plot.
+        stairs = tmp_path / "stairs"
+        assert play.main(["--checkpoint", str(run), "--num-envs", "2", "--duration", "0.4", "--device", "cpu",
+                          "--out", str(stairs), "--vx", "0.5", "--ground", "stairs_down", "--step-height", "0.12",
+                          "--no-record"]) == 0
+        (m,) = json.loads((stairs / "metrics.json").read_text())
+        assert m["ground"] == "stairs_down" and m["step_height_m"] == 0.12
+        assert m["steps_crossed"] >= 0 and 0 <= m["stairs_success_rate"] <= 1
+        assert (stairs / "walk.png").stat().st_size > (out / "walk.png").stat().st_size  # two panels
     usd = out / "rollout.usda"
     assert usd.is_file()
     from pxr import Usd
@@ -157,6 +166,9 @@ def test_bad_input_gets_one_line_errors(trained, tmp_path):
     _one_line_error(_cli("play.py", "--checkpoint", str(run), "--set", "train.algorithm.gamma=0.9"), "env.<field>")
     _one_line_error(_cli("play.py", "--checkpoint", str(run), "--braced-starts", "1.5"), "--braced-starts")
     _one_line_error(_cli("play.py", "--checkpoint", str(run), "--set", "env.braced_start_share=1.0"), "--braced-starts")
+    _one_line_error(_cli("play.py", "--checkpoint", str(run), "--step-height", "0.4"), "--step-height")
+    if task == "climb":
+        _one_line_error(_cli("play.py", "--checkpoint", str(run), "--ground", "stairs_up"), "--ground")
     _one_line_error(_cli("train.py", "--resume", str(tmp_path / "missing")), "not found")
     if task == "walk":
         # A walking policy (35 actor inputs) cannot drive the climbing task (33): refused before any rollout.

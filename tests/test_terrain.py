@@ -3,6 +3,7 @@ collisions in Newton with the robot's foot sphere (Newton's collision pipeline o
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -241,6 +242,28 @@ def test_walking_grid_steps():
     tops = rough.vertices[rough.vertices[:, 2] > -5e-4]  # the surface, not the closing base below it
     assert tops[:, 2].min() >= 0.0 and tops[:, 2].max() <= cfg.rough_amplitude(top) + 1e-9
     assert tops[:, 2].max() > 0.5 * cfg.rough_amplitude(top)
+
+
+@pytest.mark.parametrize("kind", ["stairs_up", "stairs_down"])
+def test_walking_evaluation_stairs(kind):
+    """One cell of stairs for play.py: uniform risers, as many rings of treads as fit between the plateau and the
+    edge, and the robot's start in the pit (up) or on the plateau (down)."""
+    from kleiyn_newton.robot import STANDING_HEIGHT
+
+    step, size, cfg = 0.12, 10.0, T.WalkGridConfig()
+    grid = T.walk_eval_grid(kind, step, size)
+    assert grid.num_cells == 1 and grid.column_names == (kind,)
+    rings = math.floor((size / 2 - cfg.plateau / 2) / cfg.step_width)  # 6 treads of 0.35 m outside the 1.6 m plateau
+    (_, mesh), = grid.meshes
+    heights = np.unique(np.round(mesh.vertices[:, 2], 9))
+    np.testing.assert_allclose(np.diff(heights), step, atol=1e-9)
+    top = (rings if kind == "stairs_up" else rings + 1) * step  # down: the outermost tread is a riser above the ground
+    assert heights.max() == pytest.approx(top)
+    np.testing.assert_allclose(mesh.bounds[:, :2], [[-size / 2] * 2, [size / 2] * 2], atol=1e-9)
+    start = 0.0 if kind == "stairs_up" else top
+    np.testing.assert_allclose(grid.origins[0], [0.0, 0.0, STANDING_HEIGHT + start], atol=1e-9)
+    with pytest.raises(ValueError, match="stairs"):
+        T.walk_eval_grid("flat", step)
 
 
 def test_committed_terrain_usd_equals_generator_output():
