@@ -25,7 +25,7 @@ import sys
 import time
 from pathlib import Path
 
-from kleiyn_newton.cli import ArgumentParser, UserError, heartbeat, init_warp, run_main
+from kleiyn_newton.cli import ArgumentParser, UserError, init_warp, run_main
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -129,25 +129,11 @@ def main(argv: list[str] | None = None) -> int:
                 ckpt, train_env, train_cfg, width, values, num_envs=args.num_envs, duration=duration, device=device,
                 seed=args.seed, wall_length=args.wall_length, radius=args.radius, roughness=args.roughness,
                 disturbances=args.disturbances, braced_starts=args.braced_starts, torques=True, cache=CACHE_DIR)
-            cfg = env.cfg
         else:
-            n = args.num_envs * len(values)
-            commands = {"v_x": (min(values), max(values)), "v_y": (0.0, 0.0), "omega_z": (0.0, 0.0)}
-            stairs = args.ground.startswith("stairs")
-            reach = max(abs(v) for v in values) * duration  # the farthest an episode can walk at its command
-            ground = str(ev.stairs_terrain(args.ground, args.step_height, reach, cache=CACHE_DIR)) if stairs else "flat"
-            cfg = ev.eval_config(train_env, num_envs=n, duration=duration, terrain=ground, commands=commands,
-                                 disturbances=args.disturbances)
-            cfg.seed = args.seed
-            where = f"{args.ground} ({args.step_height * 1000:.0f} mm risers)" if stairs else "flat ground"
-            print(f"{where}: {n} worlds on {device} ...", flush=True)
-            with heartbeat("building the environment"):
-                env = KleiynEnv(cfg, device)
-            runner, policy = ev.load_policy(ckpt, env, train_cfg)
-            per_world = np.repeat(np.asarray(values, dtype=np.float32), args.num_envs)
-            full_cmd = np.c_[per_world, np.zeros((n, 2), dtype=np.float32)]
-            ev.set_commands(env, full_cmd)
-            trace = ev.rollout(env, policy, steps, torques=True)
+            env, runner, trace, full_cmd = ev.walk_condition(
+                ckpt, train_env, train_cfg, values, num_envs=args.num_envs, duration=duration, device=device,
+                seed=args.seed, ground=args.ground, step_height=args.step_height, disturbances=args.disturbances,
+                torques=True, cache=CACHE_DIR)
         for k, v in enumerate(values):
             rows = np.arange(k * args.num_envs, (k + 1) * args.num_envs)
             if task == "climb":
@@ -157,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
                 groups.append((f"w {width:.2f} m, v_z {v:.2f} m/s", trace, rows, v))
             else:
                 metrics = ev.walk_metrics(trace, rows, full_cmd)
-                if stairs:
+                if args.ground != "flat":
                     metrics |= ev.stairs_metrics(trace, rows, args.step_height, up=args.ground == "stairs_up")
                 cond = {"task": task, "ground": args.ground, "vx_ref_mps": v, "duration_s": duration}
                 groups.append((f"v_x {v:.2f} m/s", trace, rows, full_cmd))
@@ -165,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
             results.append({**cond, **metrics, "hardest_joint": max(load, key=lambda j: load[j]["mean_over_rated"])})
             loads.append(load)
         if record_cfg is None:
-            record_cfg = cfg
+            record_cfg = env.cfg
     # -- outputs --
     if task == "climb":
         plot = ev.plot_climb(groups, out / "climb.png")

@@ -164,6 +164,33 @@ def climb_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, width: fl
     return env, runner, rollout(env, policy, round(duration / cfg.sim.control_dt), torques=torques)
 
 
+def walk_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, speeds: list[float], *, num_envs: int,
+                   duration: float, device: str, seed: int, ground: str = "flat", step_height: float = 0.15,
+                   disturbances: bool = False, torques: bool = False, cache: Path):
+    """``num_envs`` walking episodes for every commanded forward speed, all in parallel (world k * num_envs + i runs
+    episode i of speed k), on flat ground or on stairs (``ground`` stairs_up or stairs_down, risers ``step_height``
+    high). Returns (env, runner, trace, commands: worlds x (v_x, v_y, omega_z))."""
+    from kleiyn_newton.cli import heartbeat  # noqa: PLC0415
+    from kleiyn_newton.env import KleiynEnv  # noqa: PLC0415
+
+    n = num_envs * len(speeds)
+    stairs = ground.startswith("stairs")
+    reach = max(abs(v) for v in speeds) * duration  # the farthest an episode can walk at its command
+    terrain = str(stairs_terrain(ground, step_height, reach, cache=cache)) if stairs else "flat"
+    cfg = eval_config(train_env, num_envs=n, duration=duration, terrain=terrain,
+                      commands={"v_x": (min(speeds), max(speeds)), "v_y": (0.0, 0.0), "omega_z": (0.0, 0.0)},
+                      disturbances=disturbances)
+    cfg.seed = seed
+    where = f"{ground} ({step_height * 1000:.0f} mm risers)" if stairs else "flat ground"
+    print(f"{where}: {n} worlds on {device} ...", flush=True)
+    with heartbeat("building the environment"):
+        env = KleiynEnv(cfg, device)
+    runner, policy = load_policy(ckpt, env, train_cfg)
+    command = np.c_[np.repeat(np.asarray(speeds, dtype=np.float32), num_envs), np.zeros((n, 2), dtype=np.float32)]
+    set_commands(env, command)
+    return env, runner, rollout(env, policy, round(duration / cfg.sim.control_dt), torques=torques), command
+
+
 def tracking_score(tr: dict, rows: np.ndarray) -> float:
     """The paper's tracking score: the mean of the tracking-velocity term f(x, 0.01) over the episodes' steps."""
     track = np.where(tr["alive"][:, rows], tr["track"][:, rows], np.nan)

@@ -13,7 +13,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import train  # noqa: E402
-from kleiyn_newton.analysis import curves, rsweep, waist  # noqa: E402
+from kleiyn_newton.analysis import curves, rsweep, waist, walk  # noqa: E402
 from kleiyn_newton.cli import UserError  # noqa: E402
 
 
@@ -54,3 +54,22 @@ def test_rsweep_and_curves_write_their_outputs(runs, tmp_path):
     assert data["rows"][0]["velocity_error_integral"] >= 0 and (out / "rsweep_z.png").is_file()
     assert curves.main([str(runs / "waist"), "--out", str(out / "curves.png")]) == 0
     assert (out / "curves.png").stat().st_size > 10_000
+
+
+def test_walking_analysis_writes_its_figures_and_table(runs, tmp_path, capsys):
+    logdir = tmp_path / "walk_runs"
+    assert train.main(["--task", "walk", "--num-envs", "4", "--max-iterations", "1", "--device", "cpu",
+                       "--logdir", str(logdir), "--run-name", "w"]) == 0
+    out = tmp_path / "docs"
+    assert walk.main(["--checkpoint", str(logdir / "walk" / "w"), "--vx", "0.5", "1.0", "--duration", "0.2",
+                      "--num-envs", "2", "--device", "cpu", "--out", str(out)]) == 0
+    for name in ("walk_tracking.png", "walk_stairs.png"):
+        assert (out / name).stat().st_size > 10_000
+    rows = json.loads((out / "walk.json").read_text())["rows"]
+    assert [(r["ground"], r["vx_ref_mps"]) for r in rows] == [
+        ("flat", 0.5), ("flat", 1.0), ("stairs_up", 0.5), ("stairs_down", 0.5)]
+    assert all(r["step_height_m"] == 0.15 and r["steps_crossed"] >= 0 for r in rows[2:])
+    assert "| stairs_up | 0.50 |" in capsys.readouterr().out
+    with pytest.raises(UserError, match="not a walking one"):
+        walk.main(["--checkpoint", str(runs / "waist"), "--duration", "0.1", "--num-envs", "1", "--device", "cpu",
+                   "--out", str(out)])
