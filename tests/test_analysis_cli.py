@@ -13,7 +13,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import train  # noqa: E402
-from kleiyn_newton.analysis import curves, rsweep, waist, walk  # noqa: E402
+from kleiyn_newton.analysis import climb, curves, rsweep, waist, walk  # noqa: E402
 from kleiyn_newton.cli import UserError  # noqa: E402
 
 
@@ -56,12 +56,18 @@ def test_rsweep_and_curves_write_their_outputs(runs, tmp_path):
     assert (out / "curves.png").stat().st_size > 10_000
 
 
-def test_walking_analysis_writes_its_figures_and_table(runs, tmp_path, capsys):
-    logdir = tmp_path / "walk_runs"
+@pytest.fixture(scope="module")
+def walk_run(tmp_path_factory):
+    """A one-iteration walking run of 4 worlds."""
+    logdir = tmp_path_factory.mktemp("walk_runs")
     assert train.main(["--task", "walk", "--num-envs", "4", "--max-iterations", "1", "--device", "cpu",
                        "--logdir", str(logdir), "--run-name", "w"]) == 0
+    return logdir / "walk" / "w"
+
+
+def test_walking_analysis_writes_its_figures_and_table(runs, walk_run, tmp_path, capsys):
     out = tmp_path / "docs"
-    assert walk.main(["--checkpoint", str(logdir / "walk" / "w"), "--vx", "0.5", "1.0", "--duration", "0.2",
+    assert walk.main(["--checkpoint", str(walk_run), "--vx", "0.5", "1.0", "--duration", "0.2",
                       "--num-envs", "2", "--device", "cpu", "--out", str(out)]) == 0
     for name in ("walk_tracking.png", "walk_stairs.png"):
         assert (out / name).stat().st_size > 10_000
@@ -73,3 +79,25 @@ def test_walking_analysis_writes_its_figures_and_table(runs, tmp_path, capsys):
     with pytest.raises(UserError, match="not a walking one"):
         walk.main(["--checkpoint", str(runs / "waist"), "--duration", "0.1", "--num-envs", "1", "--device", "cpu",
                    "--out", str(out)])
+
+
+def test_climbing_evaluation_writes_its_figures_table_and_target(runs, walk_run, tmp_path, capsys):
+    args = climb.build_parser().parse_args(["--checkpoint", "x", "--wall-width", "1.1", "0.75", "--vz", "0.2", "0.5"])
+    # every width at 0.5 m/s, and the 0.90 m wall (not among the widths) at each --vz
+    assert climb.conditions(args) == [(0.75, [0.5]), (0.9, [0.2, 0.5]), (1.1, [0.5])]
+    out = tmp_path / "docs"
+    assert climb.main(["--checkpoint", str(runs / "waist"), "--wall-width", "0.9", "--vz", "0.3", "0.5",
+                       "--roughness", "0", "0.02", "--duration", "0.2", "--num-envs", "2", "--device", "cpu",
+                       "--out", str(out)]) == 0
+    for name in ("climb_widths.png", "climb_zt.png", "climb_speeds.png"):
+        assert (out / name).stat().st_size > 10_000
+    rows = json.loads((out / "climb.json").read_text())["rows"]
+    assert [(r["roughness_m"], r["vz_ref_mps"]) for r in rows] == [(0.0, 0.3), (0.0, 0.5), (0.02, 0.3), (0.02, 0.5)]
+    printed = capsys.readouterr().out
+    assert "| 20 | 900 | 0.5 |" in printed and "target (0.90 m at 0.5 m/s" in printed
+    reached = {"wall_width_m": 0.9, "vz_ref_mps": 0.5, "success_rate": 0.95, "mean_climb_speed_mps": 0.31,
+               "roughness_m": 0.0}
+    assert "holds" in climb.target_line([reached])
+    assert "not reached" in climb.target_line([reached, {**reached, "success_rate": 0.85}])
+    with pytest.raises(UserError, match="not a climbing one"):
+        climb.main(["--checkpoint", str(walk_run), "--num-envs", "1", "--device", "cpu", "--out", str(out)])

@@ -1,0 +1,186 @@
+"""The climbing policy's evaluation (issue "Learn to climb"; paper: climbs 750, 900 and 1100 mm chimneys in
+simulation at v_z_ref = 0.5 m/s, 750 mm only thanks to the waist; the real robot 150-170 mm/s on 800-1000 mm).
+Every wall width at 0.5 m/s, and the 0.90 m wall at every commanded speed, from the standing start on the floor with
+sharp corners (r = 0), foot friction and masses randomised as in training, no pushes; once with smooth walls and
+once with the last training level's roughness.
+
+    python -m kleiyn_newton.analysis.climb --checkpoint checkpoints/climb/RUN
+
+Per condition: success rate (waist at 3 m), time to 3 m, mean climbing speed, the paper's tracking score, falls.
+Writes into --out (default docs/): climb_widths.png (success and speed per width), climb_zt.png (z(t) and v_z(t) per
+width at 0.5 m/s), climb_speeds.png (z(t) and v_z(t) on the 0.90 m wall per speed), climb.json, and prints the table
+(Markdown) and whether the issue's target holds (0.90 m at 0.5 m/s: >= 90 % success, >= 0.3 m/s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from kleiyn_newton.cli import ArgumentParser, UserError, init_warp, run_main
+from kleiyn_newton.plotting import pyplot, save
+
+PAPER = ("paper (simulation): climbs 750, 900 and 1100 mm at v_z_ref 0.5 m/s, 750 mm only with the waist; "
+         "real robot: 800-1000 mm at 150-170 mm/s")
+TARGET = {"wall_width_m": 0.90, "vz_ref_mps": 0.5, "success_rate": 0.9, "mean_climb_speed_mps": 0.3}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from kleiyn_newton.terrain import EVAL_WIDTHS  # noqa: PLC0415
+
+    p = ArgumentParser(prog="python -m kleiyn_newton.analysis.climb", description=__doc__,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--checkpoint", required=True, help="checkpoint (or run directory) of the climbing policy")
+    p.add_argument("--wall-width", type=float, nargs="+", default=list(EVAL_WIDTHS), metavar="W",
+                   help=f"chimney widths [m] at --vz-all (default: {' '.join(f'{w:.2f}' for w in EVAL_WIDTHS)})")
+    p.add_argument("--vz-all", type=float, default=0.5, help="the speed every width climbs at (default: 0.5)")
+    p.add_argument("--speed-wall", type=float, default=0.90, help="the width every --vz climbs (default: 0.90)")
+    p.add_argument("--vz", type=float, nargs="+", default=[0.2, 0.3, 0.4, 0.5],
+                   help="commanded speeds on --speed-wall [m/s] (default: 0.2 0.3 0.4 0.5)")
+    p.add_argument("--roughness", type=float, nargs="+", default=None, metavar="R",
+                   help="wall roughness amplitudes [m] (default: 0 and the last training level's)")
+    p.add_argument("--duration", type=float, default=10.0, help="seconds per episode (default: 10)")
+    p.add_argument("--num-envs", type=int, default=64, help="episodes per condition (default: 64)")
+    p.add_argument("--device", default=None, help="cuda, cuda:N or cpu (default: cuda if available)")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--out", default="docs", help="output directory (default: docs)")
+    return p
+
+
+def conditions(args) -> list[tuple[float, list[float]]]:
+    """(width, speeds) per chimney to build: every width at --vz-all, and --speed-wall at every --vz as well."""
+    out = []
+    for w in sorted(set(args.wall_width) | {args.speed_wall}):
+        speeds = set(args.vz) if abs(w - args.speed_wall) < 1e-9 else set()
+        if any(abs(w - x) < 1e-9 for x in args.wall_width):
+            speeds.add(args.vz_all)
+        out.append((w, sorted(speeds)))
+    return out
+
+
+def evaluate(ckpt: Path, args, device: str) -> tuple[list[dict], dict]:
+    """One row per (roughness, width, speed) and the traces behind them, keyed by (roughness, width)."""
+    from kleiyn_newton import evaluation as ev  # noqa: PLC0415
+    from kleiyn_newton import terrain as T  # noqa: PLC0415
+    from kleiyn_newton import training as tr  # noqa: PLC0415
+    from kleiyn_newton.env import CACHE_DIR  # noqa: PLC0415
+
+    train_env, train_cfg = tr.load_config(ckpt.parent)
+    if train_env.task != "climb":
+        raise UserError(f"--checkpoint {ckpt} is a {train_env.task!r} policy, not a climbing one")
+    roughness = args.roughness if args.roughness is not None else [0.0, T.eval_cells()[0].roughness]
+    rows, traces = [], {}
+    for rough in roughness:
+        for width, speeds in conditions(args):
+            env, _, trace = ev.climb_condition(
+                ckpt, train_env, train_cfg, width, speeds, num_envs=args.num_envs, duration=args.duration,
+                device=device, seed=args.seed, roughness=rough, cache=CACHE_DIR)
+            for k, vz in enumerate(speeds):
+                sel = np.arange(k * args.num_envs, (k + 1) * args.num_envs)
+                rows.append({"roughness_m": rough, "wall_width_m": width, "vz_ref_mps": vz,
+                             **ev.climb_metrics(trace, sel)})
+            traces[(rough, width)] = (trace, speeds)
+            del env
+    return rows, traces
+
+
+def plot_widths(rows: list[dict], vz: float, path: Path) -> Path:
+    plt = pyplot()
+    fig, (ax_s, ax_v) = plt.subplots(1, 2, figsize=(10, 3.8))
+    for rough in sorted({r["roughness_m"] for r in rows}):
+        sel = sorted((r for r in rows if r["roughness_m"] == rough and r["vz_ref_mps"] == vz),
+                     key=lambda r: r["wall_width_m"])
+        w = [1000 * r["wall_width_m"] for r in sel]
+        label = f"roughness {1000 * rough:.0f} mm"
+        ax_s.plot(w, [r["success_rate"] for r in sel], "o-", label=label)
+        ax_v.plot(w, [r["mean_climb_speed_mps"] for r in sel], "o-", label=label)
+    ax_s.axhline(TARGET["success_rate"], color="k", ls=":", lw=1)
+    ax_v.axhline(TARGET["mean_climb_speed_mps"], color="k", ls=":", lw=1)
+    ax_v.axhline(vz, color="tab:gray", ls="--", lw=1, label=f"commanded {vz} m/s")
+    ax_s.set_ylabel("success rate (waist at 3 m)")
+    ax_s.set_ylim(-0.05, 1.05)
+    ax_v.set_ylabel("mean climbing speed [m/s]")
+    for ax in (ax_s, ax_v):
+        ax.set_xlabel("wall width [mm]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"v_z_ref = {vz} m/s, from the standing start", fontsize=10)
+    return save(fig, path)
+
+
+def trace_groups(traces: dict, rough: float, pick, num_envs: int) -> list:
+    """evaluation.plot_climb's groups for the conditions ``pick(width, vz)`` selects at roughness ``rough``."""
+    groups = []
+    for (r, width), (trace, speeds) in sorted(traces.items()):
+        for k, vz in enumerate(speeds):
+            if r == rough and pick(width, vz):
+                groups.append((f"w {width:.2f} m, v_z {vz:.2f} m/s", trace, np.arange(k * num_envs, (k + 1) * num_envs),
+                               vz))
+    return groups
+
+
+def markdown(rows: list[dict]) -> str:
+    fmt = lambda v, f: "-" if v is None else format(v, f)  # noqa: E731
+    out = ["| roughness [mm] | wall [mm] | v_z_ref [m/s] | success | time to 3 m [s] | climbing speed [m/s] | "
+           "tracking score | falls |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| {1000 * r['roughness_m']:.0f} | {1000 * r['wall_width_m']:.0f} | {r['vz_ref_mps']:.1f} | "
+                   f"{r['success_rate']:.2f} | {fmt(r['time_to_3m_s'], '.2f')} | {r['mean_climb_speed_mps']:.3f} | "
+                   f"{fmt(r['tracking_score'], '.3f')} | {r['falls']}/{r['episodes']} |")
+    return "\n".join(out)
+
+
+def target_line(rows: list[dict]) -> str:
+    """Whether the issue's target holds on every roughness evaluated."""
+    sel = [r for r in rows if abs(r["wall_width_m"] - TARGET["wall_width_m"]) < 1e-9
+           and abs(r["vz_ref_mps"] - TARGET["vz_ref_mps"]) < 1e-9]
+    if not sel:
+        return "target (0.90 m at 0.5 m/s) not evaluated"
+    ok = all(r["success_rate"] >= TARGET["success_rate"] and r["mean_climb_speed_mps"] >= TARGET["mean_climb_speed_mps"]
+             for r in sel)
+    got = "; ".join(f"roughness {1000 * r['roughness_m']:.0f} mm: success {r['success_rate']:.2f}, "
+                    f"{r['mean_climb_speed_mps']:.3f} m/s" for r in sel)
+    return f"target (0.90 m at 0.5 m/s: >= 90 % success, >= 0.3 m/s) {'holds' if ok else 'not reached'}: {got}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.num_envs < 1 or args.duration <= 0:
+        raise UserError("--num-envs and --duration must be positive")
+    for w in [*args.wall_width, args.speed_wall]:
+        if not 0.6 <= w <= 2.0:
+            raise UserError(f"wall width {w} m is outside what the chimney terrain supports (0.6 to 2.0 m)")
+    if any(not 0.0 <= r <= 0.1 for r in args.roughness or []):
+        raise UserError(f"--roughness {args.roughness}: each must lie within 0 and 0.1 m")
+    print("kleiyn-newton: loading Newton, Warp and rsl-rl ...", flush=True)
+    init_warp()
+    import torch  # noqa: PLC0415
+
+    from kleiyn_newton import evaluation as ev  # noqa: PLC0415
+    from kleiyn_newton import training as tr  # noqa: PLC0415
+
+    device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
+    ckpt = tr.find_checkpoint(args.checkpoint)
+    rows, traces = evaluate(ckpt, args, device)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rough = max(r["roughness_m"] for r in rows)  # the traces shown: the rougher walls, as trained
+    figs = [plot_widths(rows, args.vz_all, out / "climb_widths.png"),
+            ev.plot_climb(trace_groups(traces, rough, lambda w, vz: vz == args.vz_all, args.num_envs),
+                          out / "climb_zt.png"),
+            ev.plot_climb(trace_groups(traces, rough, lambda w, vz: abs(w - args.speed_wall) < 1e-9, args.num_envs),
+                          out / "climb_speeds.png")]
+    ev.write_json(out / "climb.json", {"checkpoint": str(ckpt), "episodes_per_condition": args.num_envs,
+                                       "duration_s": args.duration, "device": device, "rows": rows})
+    print(markdown(rows))
+    print(PAPER)
+    print(target_line(rows))
+    print("wrote " + ", ".join(str(f) for f in figs) + f", {out / 'climb.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run_main(main))
