@@ -25,7 +25,7 @@ import sys
 import time
 from pathlib import Path
 
-from kleiyn_newton.cli import ArgumentParser, UserError, init_warp, run_main
+from kleiyn_newton.cli import ArgumentParser, UserError, load_stack, run_main
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -86,10 +86,8 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"--braced-starts {args.braced_starts} must be a share within 0 and 1")
     if any(item.split("=")[0] == "env.braced_start_share" for item in args.set):
         raise UserError("play.py takes the share of braced starts as --braced-starts SHARE, not --set")
-    print("kleiyn-newton: loading Newton, Warp and rsl-rl ...", flush=True)
-    init_warp()
+    device = load_stack(args.device)
     import numpy as np  # noqa: PLC0415
-    import torch  # noqa: PLC0415
 
     from kleiyn_newton import evaluation as ev  # noqa: PLC0415
     from kleiyn_newton import training as tr  # noqa: PLC0415
@@ -108,7 +106,6 @@ def main(argv: list[str] | None = None) -> int:
     if any(not item.startswith("env.") for item in args.set):
         raise UserError("play.py --set takes env.<field>=VALUE items (the policy's train.* settings are fixed)")
     tr.apply_overrides(train_env, train_cfg, args.set)
-    device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
     out = Path(args.out) if args.out else ckpt.parent / "play" / time.strftime("%Y-%m-%d_%H-%M-%S")
     if out.exists() and any(out.iterdir()):
         raise UserError(f"output directory {out} is not empty: pick another --out")

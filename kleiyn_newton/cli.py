@@ -48,6 +48,16 @@ def init_warp() -> None:
         os.close(saved)
 
 
+def load_stack(device: str | None) -> str:
+    """Load Newton, Warp and rsl-rl for a command that evaluates policies, saying so (it takes seconds); returns the
+    device to run on: ``device``, else cuda when there is a GPU, else cpu."""
+    print("kleiyn-newton: loading Newton, Warp and rsl-rl ...", flush=True)
+    init_warp()
+    import torch  # noqa: PLC0415
+
+    return device or ("cuda" if torch.cuda.is_available() else "cpu")
+
+
 @contextlib.contextmanager
 def heartbeat(what: str, every: float = 20.0):
     """Print a line every ``every`` seconds while a long step runs (building worlds compiles kernels on first use)."""

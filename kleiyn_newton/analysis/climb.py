@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kleiyn_newton.cli import ArgumentParser, UserError, init_warp, run_main
+from kleiyn_newton.cli import ArgumentParser, UserError, load_stack, run_main
 from kleiyn_newton.plotting import pyplot, save
 
 PAPER = ("paper (simulation): climbs 750, 900 and 1100 mm at v_z_ref 0.5 m/s, 750 mm only with the waist; "
@@ -155,14 +155,10 @@ def main(argv: list[str] | None = None) -> int:
             raise UserError(f"wall width {w} m is outside what the chimney terrain supports (0.6 to 2.0 m)")
     if any(not 0.0 <= r <= 0.1 for r in args.roughness or []):
         raise UserError(f"--roughness {args.roughness}: each must lie within 0 and 0.1 m")
-    print("kleiyn-newton: loading Newton, Warp and rsl-rl ...", flush=True)
-    init_warp()
-    import torch  # noqa: PLC0415
-
+    device = load_stack(args.device)
     from kleiyn_newton import evaluation as ev  # noqa: PLC0415
     from kleiyn_newton import training as tr  # noqa: PLC0415
 
-    device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
     ckpt = tr.find_checkpoint(args.checkpoint)
     rows, traces = evaluate(ckpt, args, device)
     out = Path(args.out)

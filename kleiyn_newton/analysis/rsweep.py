@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kleiyn_newton.cli import ArgumentParser, UserError, init_warp, run_main
+from kleiyn_newton.cli import ArgumentParser, UserError, load_stack, run_main
 
 PAPER = {0.30: "climbs", 0.28: "climbs", 0.26: "climbs", 0.24: "does not climb", 0.22: "does not climb",
          "cgcl": "climbs"}
@@ -46,15 +46,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default="docs")
     args = p.parse_args(argv)
     runs = [parse_run(r) for r in args.run]
-    print("kleiyn-newton: loading Newton, Warp and rsl-rl ...", flush=True)
-    init_warp()
-    import torch  # noqa: PLC0415
-
+    device = load_stack(args.device)
     from kleiyn_newton import evaluation as ev  # noqa: PLC0415
     from kleiyn_newton import training as tr  # noqa: PLC0415
     from kleiyn_newton.env import CACHE_DIR  # noqa: PLC0415
 
-    device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
     rows, groups = [], []
     all_rows = np.arange(args.num_envs)
     for label, path in runs:

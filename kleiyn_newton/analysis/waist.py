@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kleiyn_newton.cli import ArgumentParser, UserError, init_warp, run_main
+from kleiyn_newton.cli import ArgumentParser, UserError, load_stack, run_main
 from kleiyn_newton.plotting import band, pyplot, save
 
 PAPER = "paper: the waist model scores higher on every wall, more so on narrower walls"
@@ -151,14 +151,10 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError("--num-envs and --duration must be positive")
     if args.vz_trace not in args.vz:
         raise UserError(f"--vz-trace {args.vz_trace} is not one of --vz {args.vz}")
-    print("kleiyn-newton: loading Newton, Warp and rsl-rl ...", flush=True)
-    init_warp()
-    import torch  # noqa: PLC0415
-
+    device = load_stack(args.device)
     from kleiyn_newton import evaluation as ev  # noqa: PLC0415
     from kleiyn_newton import training as tr  # noqa: PLC0415
 
-    device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
     ckpts = {"waist": tr.find_checkpoint(args.waist), "no_waist": tr.find_checkpoint(args.no_waist)}
     rows, traces = evaluate(ckpts, args, device)
     out = Path(args.out)

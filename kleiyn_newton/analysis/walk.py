@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kleiyn_newton.cli import ArgumentParser, UserError, init_warp, run_main
+from kleiyn_newton.cli import ArgumentParser, UserError, load_stack, run_main
 from kleiyn_newton.plotting import band, pyplot, save
 
 PAPER = "paper: walked outdoors over ~150 mm steps and slippery stones (no numbers given)"
@@ -119,14 +119,10 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError("--num-envs and --duration must be positive")
     if not 0.02 <= args.step_height <= 0.25:
         raise UserError(f"--step-height {args.step_height} m is outside 0.02 to 0.25 m")
-    print("kleiyn-newton: loading Newton, Warp and rsl-rl ...", flush=True)
-    init_warp()
-    import torch  # noqa: PLC0415
-
+    device = load_stack(args.device)
     from kleiyn_newton import evaluation as ev  # noqa: PLC0415
     from kleiyn_newton import training as tr  # noqa: PLC0415
 
-    device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
     ckpt = tr.find_checkpoint(args.checkpoint)
     rows, traces = evaluate(ckpt, args, device)
     out = Path(args.out)
