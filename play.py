@@ -10,7 +10,7 @@ per condition, foot friction and masses randomised as in training (no pushes or 
 risers without falling counts as over the stairs.
 
 Writes into --out (default RUN/play/DATE_TIME): metrics.json (also --metrics-json PATH), plots (climb.png: z(t)
-and v_z(t); walk.png: commanded vs actual v_x), rollout.usda (a USD animation of one episode; any USD viewer
+and v_z(t); walk.png: commanded vs actual v_x, and z(t) on stairs), rollout.usda (a USD animation of one episode; any USD viewer
 opens it: usdview, Omniverse, Blender), and with --video rollout.mp4 (headless OpenGL: needs pyglet, imageio-ffmpeg
 and an EGL driver, present on the GPU machine, not on a plain CPU box: there the video is skipped with a note).
 --export onnx|jit writes the actor with its observation normaliser (policy.onnx: one file, dynamic batch).

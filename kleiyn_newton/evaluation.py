@@ -42,8 +42,8 @@ def chimney_terrain(width: float, *, radius: float = 0.0, roughness: float | Non
 
 def stairs_terrain(kind: str, step: float, reach: float, *, cache: Path) -> Path:
     """A single walking evaluation cell of stairs (terrain.walk_eval_grid) as USD: ``stairs_up`` starts the robot
-    in a pit to climb out of, ``stairs_down`` on a plateau to descend from. The stairs go on for ``reach`` metres
-    from the start (rounded up to whole metres), so that no episode reaches the drop at the cell's edge."""
+    in a pit to climb out of, ``stairs_down`` on a plateau to descend from. The cell reaches at least ``reach`` + 1 m
+    from the start (the half width rounded up to whole metres), so that no episode walks off its edge's drop."""
     from kleiyn_newton.assets.terrain import write_terrain_usd  # noqa: PLC0415
 
     size = 2.0 * math.ceil(reach + 1.0)

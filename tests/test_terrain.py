@@ -250,10 +250,10 @@ def test_walking_evaluation_stairs(kind):
     edge, and the robot's start in the pit (up) or on the plateau (down)."""
     from kleiyn_newton.robot import STANDING_HEIGHT
 
-    step, size, cfg = 0.12, 10.0, T.WalkGridConfig()
+    step, size, cfg = 0.12, 9.0, T.WalkGridConfig()
     grid = T.walk_eval_grid(kind, step, size)
     assert grid.num_cells == 1 and grid.column_names == (kind,)
-    rings = math.floor((size / 2 - cfg.plateau / 2) / cfg.step_width)  # 6 treads of 0.35 m outside the 1.6 m plateau
+    rings = math.floor((size / 2 - cfg.plateau / 2) / cfg.step_width)  # 10 treads of 0.35 m outside the 1.6 m plateau
     (_, mesh), = grid.meshes
     heights = np.unique(np.round(mesh.vertices[:, 2], 9))
     np.testing.assert_allclose(np.diff(heights), step, atol=1e-9)
