@@ -25,7 +25,8 @@ import sys
 import time
 from pathlib import Path
 
-from kleiyn_newton.cli import ArgumentParser, UserError, load_stack, run_main
+from kleiyn_newton import terrain as T
+from kleiyn_newton.cli import ArgumentParser, UserError, check_within, load_stack, run_main
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -73,15 +74,10 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"--num-envs must be a positive number of episodes, got {args.num_envs}")
     if args.duration is not None and args.duration <= 0:
         raise UserError(f"--duration must be positive, got {args.duration}")
-    for w in args.wall_width or []:
-        if not 0.6 <= w <= 2.0:
-            raise UserError(f"--wall-width {w} m is outside what the chimney terrain supports (0.6 to 2.0 m)")
-    if not 0.0 <= args.radius <= 0.5:
-        raise UserError(f"--radius {args.radius} m is outside what the chimney terrain supports (0 to 0.5 m)")
-    if args.roughness is not None and not 0.0 <= args.roughness <= 0.1:
-        raise UserError(f"--roughness {args.roughness} m is outside 0 to 0.1 m")
-    if not 0.02 <= args.step_height <= 0.25:
-        raise UserError(f"--step-height {args.step_height} m is outside 0.02 to 0.25 m")
+    check_within("--wall-width", args.wall_width, T.EVAL_WIDTH_RANGE, "the chimney terrain")
+    check_within("--radius", args.radius, T.EVAL_RADIUS_RANGE, "the chimney terrain")
+    check_within("--roughness", args.roughness, T.EVAL_ROUGHNESS_RANGE, "the chimney terrain")
+    check_within("--step-height", args.step_height, T.EVAL_STEP_RANGE, "the stairs terrain")
     if not 0.0 <= args.braced_starts <= 1.0:
         raise UserError(f"--braced-starts {args.braced_starts} must be a share within 0 and 1")
     if any(item.split("=")[0] == "env.braced_start_share" for item in args.set):

@@ -19,6 +19,15 @@ class ArgumentParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
+def check_within(option: str, values, bounds: tuple[float, float], what: str) -> None:
+    """A UserError naming ``option`` unless each of ``values`` (a number or a list; None: not given) lies within
+    ``bounds`` [m], which are what ``what`` supports."""
+    lo, hi = bounds
+    for v in values if isinstance(values, (list, tuple)) else [] if values is None else [values]:
+        if not lo <= v <= hi:
+            raise UserError(f"{option} {v} m is outside what {what} supports ({lo:g} to {hi:g} m)")
+
+
 def run_main(main) -> int:
     """Run ``main()``; a user error (bad option, missing or damaged file, impossible configuration) becomes a
     one-line message instead of a traceback."""

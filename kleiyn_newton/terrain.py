@@ -360,6 +360,11 @@ def _chimney_table(name, cells, coords, levels, columns, spacing) -> TerrainGrid
 
 
 EVAL_WIDTHS = (0.75, 0.80, 0.90, 1.00, 1.05, 1.10)
+# What the evaluations' terrains are built for [m] (play.py and the analyses check their options against these).
+EVAL_WIDTH_RANGE = (0.6, 2.0)  # chimney gap
+EVAL_RADIUS_RANGE = (0.0, 0.5)  # wall-floor arc
+EVAL_ROUGHNESS_RANGE = (0.0, 0.1)  # wall roughness amplitude
+EVAL_STEP_RANGE = (0.02, 0.25)  # stairs riser
 
 
 def eval_cells(cfg: ClimbGridConfig = ClimbGridConfig(), length: float | None = None) -> list[ChimneyCell]:

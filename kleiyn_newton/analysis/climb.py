@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from kleiyn_newton.cli import ArgumentParser, UserError, load_stack, run_main
+from kleiyn_newton import terrain as T
+from kleiyn_newton.cli import ArgumentParser, UserError, check_within, load_stack, run_main
 from kleiyn_newton.plotting import pyplot, save
 
 PAPER = ("paper (simulation): climbs 750, 900 and 1100 mm at v_z_ref 0.5 m/s, 750 mm only with the waist; "
@@ -29,13 +30,11 @@ TARGET = {"wall_width_m": 0.90, "vz_ref_mps": 0.5, "success_rate": 0.9, "mean_cl
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from kleiyn_newton.terrain import EVAL_WIDTHS  # noqa: PLC0415
-
     p = ArgumentParser(prog="python -m kleiyn_newton.analysis.climb", description=__doc__,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", required=True, help="checkpoint (or run directory) of the climbing policy")
-    p.add_argument("--wall-width", type=float, nargs="+", default=list(EVAL_WIDTHS), metavar="W",
-                   help=f"chimney widths [m] at --vz-all (default: {' '.join(f'{w:.2f}' for w in EVAL_WIDTHS)})")
+    p.add_argument("--wall-width", type=float, nargs="+", default=list(T.EVAL_WIDTHS), metavar="W",
+                   help=f"chimney widths [m] at --vz-all (default: {' '.join(f'{w:.2f}' for w in T.EVAL_WIDTHS)})")
     p.add_argument("--vz-all", type=float, default=0.5, help="the speed every width climbs at (default: 0.5)")
     p.add_argument("--speed-wall", type=float, default=0.90, help="the width every --vz climbs (default: 0.90)")
     p.add_argument("--vz", type=float, nargs="+", default=[0.2, 0.3, 0.4, 0.5],
@@ -64,7 +63,6 @@ def conditions(args) -> list[tuple[float, list[float]]]:
 def evaluate(ckpt: Path, args, device: str) -> tuple[list[dict], dict]:
     """One row per (roughness, width, speed) and the traces behind them, keyed by (roughness, width)."""
     from kleiyn_newton import evaluation as ev  # noqa: PLC0415
-    from kleiyn_newton import terrain as T  # noqa: PLC0415
     from kleiyn_newton import training as tr  # noqa: PLC0415
     from kleiyn_newton.env import CACHE_DIR  # noqa: PLC0415
 
@@ -150,11 +148,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.num_envs < 1 or args.duration <= 0:
         raise UserError("--num-envs and --duration must be positive")
-    for w in [*args.wall_width, args.speed_wall]:
-        if not 0.6 <= w <= 2.0:
-            raise UserError(f"wall width {w} m is outside what the chimney terrain supports (0.6 to 2.0 m)")
-    if any(not 0.0 <= r <= 0.1 for r in args.roughness or []):
-        raise UserError(f"--roughness {args.roughness}: each must lie within 0 and 0.1 m")
+    check_within("--wall-width", args.wall_width, T.EVAL_WIDTH_RANGE, "the chimney terrain")
+    check_within("--speed-wall", args.speed_wall, T.EVAL_WIDTH_RANGE, "the chimney terrain")
+    check_within("--roughness", args.roughness, T.EVAL_ROUGHNESS_RANGE, "the chimney terrain")
     device = load_stack(args.device)
     from kleiyn_newton import evaluation as ev  # noqa: PLC0415
     from kleiyn_newton import training as tr  # noqa: PLC0415

@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from kleiyn_newton.cli import ArgumentParser, UserError, load_stack, run_main
+from kleiyn_newton import terrain as T
+from kleiyn_newton.cli import ArgumentParser, UserError, check_within, load_stack, run_main
 from kleiyn_newton.plotting import band, pyplot, save
 
 PAPER = "paper: walked outdoors over ~150 mm steps and slippery stones (no numbers given)"
@@ -117,8 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.num_envs < 1 or args.duration <= 0:
         raise UserError("--num-envs and --duration must be positive")
-    if not 0.02 <= args.step_height <= 0.25:
-        raise UserError(f"--step-height {args.step_height} m is outside 0.02 to 0.25 m")
+    check_within("--step-height", args.step_height, T.EVAL_STEP_RANGE, "the stairs terrain")
     device = load_stack(args.device)
     from kleiyn_newton import evaluation as ev  # noqa: PLC0415
     from kleiyn_newton import training as tr  # noqa: PLC0415
