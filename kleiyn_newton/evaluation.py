@@ -232,8 +232,15 @@ def joint_load(tr: dict, rows: np.ndarray, joints=None) -> dict[str, dict]:
     return out
 
 
+# An episode counts towards the mean climbing speed once it gained this much height over its start: below it, a
+# settling bump in the first steps after the spawn (a few cm in tens of ms) would read as metres per second.
+CLIMB_MIN_GAIN_M = 0.3
+
+
 def climb_metrics(tr: dict, rows: np.ndarray) -> dict:
-    """The paper's climbing metrics over the worlds in ``rows``."""
+    """The paper's climbing metrics over the worlds in ``rows``. The climbing speed is each episode's height gain
+    by its highest point (3 m once it succeeded) over the time it took, averaged over the episodes that gained at
+    least ``CLIMB_MIN_GAIN_M`` (None if none did)."""
     dt, h = tr["dt"], tr["success_height"]
     alive = tr["alive"][:, rows]
     z = np.where(alive, tr["z"][:, rows], -np.inf)
@@ -243,13 +250,16 @@ def climb_metrics(tr: dict, rows: np.ndarray) -> dict:
     max_z = np.where(success, np.maximum(max_z, h), max_z)
     t_max = (np.argmax(z, axis=0) + 1) * dt
     t_climb = np.where(success, t_end, t_max)
-    speed = (max_z - tr["z0"][rows]) / np.maximum(t_climb, dt)
+    gain = max_z - tr["z0"][rows]
+    climbed = gain >= CLIMB_MIN_GAIN_M
+    speed = gain[climbed] / np.maximum(t_climb[climbed], dt)
     return {
         "episodes": int(len(rows)),
         "success_rate": float(success.mean()),
         "max_height_m": float(max_z.mean()),
         "time_to_3m_s": float(t_end[success].mean()) if success.any() else None,
-        "mean_climb_speed_mps": float(speed.mean()),
+        "mean_climb_speed_mps": float(speed.mean()) if climbed.any() else None,
+        "climbed": int(climbed.sum()),
         "tracking_score": tracking_score(tr, rows) if np.isfinite(tr["track"][:, rows][alive]).any() else None,
         "falls": int(tr["fell"][rows].sum()),
     }

@@ -99,5 +99,6 @@ def test_climbing_evaluation_writes_its_figures_table_and_target(runs, walk_run,
                "roughness_m": 0.0}
     assert "holds" in climb.target_line([reached])
     assert "not reached" in climb.target_line([reached, {**reached, "success_rate": 0.85}])
+    assert "not reached" in climb.target_line([{**reached, "mean_climb_speed_mps": None}])  # none climbed
     with pytest.raises(UserError, match="not a climbing one"):
         climb.main(["--checkpoint", str(walk_run), "--num-envs", "1", "--device", "cpu", "--out", str(out)])

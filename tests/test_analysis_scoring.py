@@ -62,6 +62,18 @@ def test_climb_metrics_by_hand():
     assert m["max_height_m"] == pytest.approx((3.0 + 1.0) / 2)
     # world 0: 2.6 m in 1.5 s; world 1: 0.6 m by its highest point, step 1 (1.0 s)
     assert m["mean_climb_speed_mps"] == pytest.approx((2.6 / 1.5 + 0.6 / 1.0) / 2)
+    assert m["climbed"] == 2
+
+
+def test_climb_speed_leaves_out_episodes_that_did_not_climb():
+    """A settling bump after the spawn (world 1 here: 5 cm in the first 0.5 s step, 0.1 m/s) is below
+    CLIMB_MIN_GAIN_M: it must not count as a climb; with no episode climbing there is no speed to report."""
+    tr = _trace()
+    tr["z"][:, 1] = [0.45, 0.42, 0.41, 0.40]
+    m = ev.climb_metrics(tr, np.array([0, 1]))
+    assert m["climbed"] == 1 and m["mean_climb_speed_mps"] == pytest.approx(2.6 / 1.5)
+    m1 = ev.climb_metrics(tr, np.array([1]))
+    assert m1["climbed"] == 0 and m1["mean_climb_speed_mps"] is None and m1["max_height_m"] == pytest.approx(0.45)
 
 
 def test_velocity_error_integral_by_hand():

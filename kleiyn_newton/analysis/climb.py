@@ -94,7 +94,8 @@ def plot_widths(rows: list[dict], vz: float, path: Path) -> Path:
         w = [1000 * r["wall_width_m"] for r in sel]
         label = f"roughness {1000 * rough:.0f} mm"
         ax_s.plot(w, [r["success_rate"] for r in sel], "o-", label=label)
-        ax_v.plot(w, [r["mean_climb_speed_mps"] for r in sel], "o-", label=label)
+        ax_v.plot(w, [np.nan if r["mean_climb_speed_mps"] is None else r["mean_climb_speed_mps"] for r in sel], "o-",
+                  label=label)  # no point where no episode climbed
     ax_s.axhline(TARGET["success_rate"], color="k", ls=":", lw=1)
     ax_v.axhline(TARGET["mean_climb_speed_mps"], color="k", ls=":", lw=1)
     ax_v.axhline(vz, color="tab:gray", ls="--", lw=1, label=f"commanded {vz} m/s")
@@ -120,14 +121,18 @@ def trace_groups(traces: dict, rough: float, pick, num_envs: int) -> list:
     return groups
 
 
+def _fmt(value, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
+
+
 def markdown(rows: list[dict]) -> str:
-    fmt = lambda v, f: "-" if v is None else format(v, f)  # noqa: E731
     out = ["| roughness [mm] | wall [mm] | v_z_ref [m/s] | success | time to 3 m [s] | climbing speed [m/s] | "
            "tracking score | falls |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         out.append(f"| {1000 * r['roughness_m']:.0f} | {1000 * r['wall_width_m']:.0f} | {r['vz_ref_mps']:.1f} | "
-                   f"{r['success_rate']:.2f} | {fmt(r['time_to_3m_s'], '.2f')} | {r['mean_climb_speed_mps']:.3f} | "
-                   f"{fmt(r['tracking_score'], '.3f')} | {r['falls']}/{r['episodes']} |")
+                   f"{r['success_rate']:.2f} | {_fmt(r['time_to_3m_s'], '.2f')} | "
+                   f"{_fmt(r['mean_climb_speed_mps'], '.3f')} | "
+                   f"{_fmt(r['tracking_score'], '.3f')} | {r['falls']}/{r['episodes']} |")
     return "\n".join(out)
 
 
@@ -137,10 +142,10 @@ def target_line(rows: list[dict]) -> str:
            and abs(r["vz_ref_mps"] - TARGET["vz_ref_mps"]) < 1e-9]
     if not sel:
         return "target (0.90 m at 0.5 m/s) not evaluated"
-    ok = all(r["success_rate"] >= TARGET["success_rate"] and r["mean_climb_speed_mps"] >= TARGET["mean_climb_speed_mps"]
-             for r in sel)
+    ok = all(r["success_rate"] >= TARGET["success_rate"]
+             and (r["mean_climb_speed_mps"] or 0.0) >= TARGET["mean_climb_speed_mps"] for r in sel)
     got = "; ".join(f"roughness {1000 * r['roughness_m']:.0f} mm: success {r['success_rate']:.2f}, "
-                    f"{r['mean_climb_speed_mps']:.3f} m/s" for r in sel)
+                    f"climbing speed {_fmt(r['mean_climb_speed_mps'], '.3f')} m/s" for r in sel)
     return f"target (0.90 m at 0.5 m/s: >= 90 % success, >= 0.3 m/s) {'holds' if ok else 'not reached'}: {got}"
 
 
