@@ -86,7 +86,7 @@ def plot(run_dir: Path, out: Path, task: str | None = None, window: int = 20) ->
                 ax.plot(steps, smooth(values, window), label=tag.split("/")[-1])
         ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)
-        if len(tags) > 1:
+        if ax.get_legend_handles_labels()[0] and len(tags) > 1:  # none when the run logged none of the tags
             ax.legend(fontsize=7)
     for ax in axes[-1]:
         ax.set_xlabel("PPO iteration")
