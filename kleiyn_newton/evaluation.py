@@ -147,21 +147,14 @@ def climb_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, width: fl
     """One evaluation chimney of ``width`` (arc radius ``radius``, wall ``roughness``: chimney_terrain's defaults):
     ``num_envs`` episodes for every commanded speed, all in parallel (world k * num_envs + i runs episode i of speed
     k), from the floor or, a share ``braced_starts`` of them, braced on the walls. Returns (env, runner, trace)."""
-    from kleiyn_newton.cli import heartbeat  # noqa: PLC0415
-    from kleiyn_newton.env import KleiynEnv  # noqa: PLC0415
-
     n = num_envs * len(speeds)
     terrain = str(chimney_terrain(width, radius=radius, roughness=roughness, length=wall_length, cache=cache))
     cfg = eval_config(train_env, num_envs=n, duration=duration, terrain=terrain,
                       commands={"v_z": (min(speeds), max(speeds))}, disturbances=disturbances,
                       braced_starts=braced_starts)
-    cfg.seed = seed
-    print(f"wall {width:.2f} m: {n} worlds on {device} ...", flush=True)
-    with heartbeat("building the environment"):
-        env = KleiynEnv(cfg, device)
-    runner, policy = load_policy(ckpt, env, train_cfg)
-    set_commands(env, np.repeat(np.asarray(speeds, dtype=np.float32), num_envs)[:, None])
-    return env, runner, rollout(env, policy, round(duration / cfg.sim.control_dt), torques=torques)
+    command = np.repeat(np.asarray(speeds, dtype=np.float32), num_envs)[:, None]
+    return _run_condition(cfg, f"wall {width:.2f} m", ckpt, train_cfg, command, device=device, seed=seed,
+                          torques=torques)
 
 
 def walk_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, speeds: list[float], *, num_envs: int,
@@ -170,9 +163,6 @@ def walk_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, speeds: li
     """``num_envs`` walking episodes for every commanded forward speed, all in parallel (world k * num_envs + i runs
     episode i of speed k), on flat ground or on stairs (``ground`` stairs_up or stairs_down, risers ``step_height``
     high). Returns (env, runner, trace, commands: worlds x (v_x, v_y, omega_z))."""
-    from kleiyn_newton.cli import heartbeat  # noqa: PLC0415
-    from kleiyn_newton.env import KleiynEnv  # noqa: PLC0415
-
     n = num_envs * len(speeds)
     stairs = ground.startswith("stairs")
     reach = max(abs(v) for v in speeds) * duration  # the farthest an episode can walk at its command
@@ -180,15 +170,25 @@ def walk_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, speeds: li
     cfg = eval_config(train_env, num_envs=n, duration=duration, terrain=terrain,
                       commands={"v_x": (min(speeds), max(speeds)), "v_y": (0.0, 0.0), "omega_z": (0.0, 0.0)},
                       disturbances=disturbances)
-    cfg.seed = seed
     where = f"{ground} ({step_height * 1000:.0f} mm risers)" if stairs else "flat ground"
-    print(f"{where}: {n} worlds on {device} ...", flush=True)
+    command = np.c_[np.repeat(np.asarray(speeds, dtype=np.float32), num_envs), np.zeros((n, 2), dtype=np.float32)]
+    return *_run_condition(cfg, where, ckpt, train_cfg, command, device=device, seed=seed, torques=torques), command
+
+
+def _run_condition(cfg: EnvConfig, where: str, ckpt: Path, train_cfg: dict, command: np.ndarray, *, device: str,
+                   seed: int, torques: bool):
+    """Build the evaluation ``cfg``'s worlds, load the policy into them, command each world its row of ``command``
+    and roll the episodes out for cfg's duration. Returns (env, runner, trace)."""
+    from kleiyn_newton.cli import heartbeat  # noqa: PLC0415
+    from kleiyn_newton.env import KleiynEnv  # noqa: PLC0415
+
+    cfg.seed = seed
+    print(f"{where}: {cfg.num_envs} worlds on {device} ...", flush=True)
     with heartbeat("building the environment"):
         env = KleiynEnv(cfg, device)
     runner, policy = load_policy(ckpt, env, train_cfg)
-    command = np.c_[np.repeat(np.asarray(speeds, dtype=np.float32), num_envs), np.zeros((n, 2), dtype=np.float32)]
     set_commands(env, command)
-    return env, runner, rollout(env, policy, round(duration / cfg.sim.control_dt), torques=torques), command
+    return env, runner, rollout(env, policy, round(cfg.episode_length_s / cfg.sim.control_dt), torques=torques)
 
 
 def tracking_score(tr: dict, rows: np.ndarray) -> float:
