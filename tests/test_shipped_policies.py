@@ -8,6 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+
 from kleiyn_newton import evaluation as ev
 from kleiyn_newton import training as tr
 from kleiyn_newton.env import KleiynEnv
