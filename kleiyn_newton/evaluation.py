@@ -177,8 +177,15 @@ def walk_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, speeds: li
 
 def _run_condition(cfg: EnvConfig, where: str, ckpt: Path, train_cfg: dict, command: np.ndarray, *, device: str,
                    seed: int, torques: bool):
-    """Build the evaluation ``cfg``'s worlds, load the policy into them, command each world its row of ``command``
-    and roll the episodes out for cfg's duration. Returns (env, runner, trace)."""
+    """commanded_policy's worlds, rolled out for cfg's duration. Returns (env, runner, trace)."""
+    env, runner, policy = commanded_policy(cfg, where, ckpt, train_cfg, command, device=device, seed=seed)
+    return env, runner, rollout(env, policy, round(cfg.episode_length_s / cfg.sim.control_dt), torques=torques)
+
+
+def commanded_policy(cfg: EnvConfig, where: str, ckpt: Path, train_cfg: dict, command: np.ndarray, *, device: str,
+                     seed: int):
+    """Build the evaluation ``cfg``'s worlds (``where``: what to call them in the progress line), load the policy
+    into them and command each world its row of ``command``. Returns (env, runner, policy)."""
     from kleiyn_newton.cli import heartbeat  # noqa: PLC0415
     from kleiyn_newton.env import KleiynEnv  # noqa: PLC0415
 
@@ -188,7 +195,7 @@ def _run_condition(cfg: EnvConfig, where: str, ckpt: Path, train_cfg: dict, comm
         env = KleiynEnv(cfg, device)
     runner, policy = load_policy(ckpt, env, train_cfg)
     set_commands(env, command)
-    return env, runner, rollout(env, policy, round(cfg.episode_length_s / cfg.sim.control_dt), torques=torques)
+    return env, runner, policy
 
 
 def tracking_score(tr: dict, rows: np.ndarray) -> float:

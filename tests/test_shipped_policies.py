@@ -11,7 +11,6 @@ import numpy as np
 
 from kleiyn_newton import evaluation as ev
 from kleiyn_newton import training as tr
-from kleiyn_newton.env import KleiynEnv
 
 ROOT = Path(__file__).resolve().parents[1]
 WALK_RUN = ROOT / "checkpoints" / "walk" / "cpu_flat"
@@ -25,9 +24,8 @@ def forward_displacement(run: Path, v_x: float, seconds: float, device: str) -> 
     # The episode outlasts the rollout, so that the last step's state is still this episode's (a time-out resets).
     cfg = ev.eval_config(train_env, num_envs=1, duration=seconds + 1.0, terrain="flat",
                          commands={"v_x": (v_x, v_x), "v_y": (0.0, 0.0), "omega_z": (0.0, 0.0)})
-    env = KleiynEnv(cfg, device)
-    _, policy = ev.load_policy(ckpt, env, train_cfg)
-    ev.set_commands(env, np.array([[v_x, 0.0, 0.0]], dtype=np.float32))
+    env, _, policy = ev.commanded_policy(cfg, "flat ground", ckpt, train_cfg,
+                                         np.array([[v_x, 0.0, 0.0]], dtype=np.float32), device=device, seed=0)
     start = env.buf.base_pos.numpy()[0].copy()
     trace = ev.rollout(env, policy, round(seconds / cfg.sim.control_dt))
     end = env.buf.base_pos.numpy()[0]
