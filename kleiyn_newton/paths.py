@@ -10,3 +10,5 @@ CLIMB_EVAL_USD = USD_DIR / "terrain_climb_eval.usdc"
 WALK_GRID_USD = USD_DIR / "terrain_walk_grid.usdc"
 # The committed terrains by the names configs and command lines use.
 TERRAINS = {"climb_grid": CLIMB_GRID_USD, "climb_eval": CLIMB_EVAL_USD, "walk_grid": WALK_GRID_USD}
+# A run directory's resolved configuration, written by train.py (training.save_config).
+RUN_CONFIG_FILE = "config.json"

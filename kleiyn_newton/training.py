@@ -19,11 +19,12 @@ import torch
 from rsl_rl.runners import OnPolicyRunner
 
 from kleiyn_newton.cli import UserError
+from kleiyn_newton.paths import RUN_CONFIG_FILE
 from kleiyn_newton.tasks import TASKS, EnvConfig
 from kleiyn_newton.tasks.config import ControlConfig, CurriculumConfig, NoiseConfig, RandomizationConfig
 from kleiyn_newton.world import SimConfig
 
-CONFIG_FILE = "config.json"
+CONFIG_FILE = RUN_CONFIG_FILE
 
 
 def default_train_cfg(task: str) -> dict:

@@ -81,6 +81,15 @@ def test_walking_analysis_writes_its_figures_and_table(runs, walk_run, tmp_path,
                    "--out", str(out)])
 
 
+def test_curves_take_the_task_from_the_run_config(runs, walk_run, tmp_path):
+    """Both tasks log the same episode tags, so the panels follow config.json's task."""
+    assert curves.run_task(walk_run) == "walk" and curves.run_task(runs / "waist") == "climb"
+    assert curves.run_task(tmp_path) == "climb"  # no config.json: the default
+    (tmp_path / "config.json").write_text('{"env": {"task": "swim"}}')
+    with pytest.raises(UserError, match="unknown task"):
+        curves.run_task(tmp_path)
+
+
 def test_climbing_evaluation_writes_its_figures_table_and_target(runs, walk_run, tmp_path, capsys):
     args = climb.build_parser().parse_args(["--checkpoint", "x", "--wall-width", "1.1", "0.75", "--vz", "0.2", "0.5"])
     # every width at 0.5 m/s, and the 0.90 m wall (not among the widths) at each --vz

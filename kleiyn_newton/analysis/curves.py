@@ -7,12 +7,14 @@ iteration (and, on a second axis, the wall-clock training time summed over resum
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from kleiyn_newton.cli import ArgumentParser, UserError, run_main
+from kleiyn_newton.paths import RUN_CONFIG_FILE
 from kleiyn_newton.plotting import pyplot, save
 
 PANELS = {  # title -> scalar tags drawn in it
@@ -73,10 +75,25 @@ def smooth(values: np.ndarray, window: int) -> np.ndarray:
     return np.convolve(padded, kernel, mode="valid")
 
 
+def run_task(run_dir: Path) -> str:
+    """The task a run trained (its config.json; both tasks log the same episode statistics, so the tags cannot
+    tell); "climb" for a directory without one."""
+    path = run_dir / RUN_CONFIG_FILE
+    if not path.is_file():
+        return "climb"
+    try:
+        task = json.loads(path.read_text())["env"]["task"]
+    except (json.JSONDecodeError, KeyError, TypeError) as exc:
+        raise UserError(f"cannot read the task from {path}: {exc}") from exc
+    if task not in PANELS:
+        raise UserError(f"{path}: unknown task {task!r}")
+    return task
+
+
 def plot(run_dir: Path, out: Path, task: str | None = None, window: int = 20) -> Path:
     plt = pyplot()
     scalars = read_scalars(run_dir)
-    task = task or ("walk" if "Episode/distance" in scalars and "Episode/climb_speed" not in scalars else "climb")
+    task = task or run_task(run_dir)
     panels = PANELS[task]
     fig, axes = plt.subplots(2, 3, figsize=(13, 6.5), sharex=True)
     for ax, (title, tags) in zip(axes.flat, panels.items()):
