@@ -1,4 +1,4 @@
-"""Command-line plumbing for train.py and play.py: bad input ends in one line on stderr and exit status 2."""
+"""Command-line plumbing for train.py, play.py and the analysis commands: bad input ends in one line on stderr and exit status 2."""
 
 from __future__ import annotations
 
@@ -26,6 +26,22 @@ def check_within(option: str, values, bounds: tuple[float, float], what: str) ->
     for v in values if isinstance(values, (list, tuple)) else [] if values is None else [values]:
         if not lo <= v <= hi:
             raise UserError(f"{option} {v} m is outside what {what} supports ({lo:g} to {hi:g} m)")
+
+
+def add_evaluation_args(p: argparse.ArgumentParser, duration: float, duration_help: str | None = None) -> None:
+    """The options every analysis command that evaluates policies shares: episode length, episodes per condition,
+    device, seed and output directory (check them with ``check_evaluation_args``)."""
+    p.add_argument("--duration", type=float, default=duration,
+                   help=duration_help or f"seconds per episode (default: {duration:g})")
+    p.add_argument("--num-envs", type=int, default=64, help="episodes per condition (default: 64)")
+    p.add_argument("--device", default=None, help="cuda, cuda:N or cpu (default: cuda if available)")
+    p.add_argument("--seed", type=int, default=1, help="random seed of the evaluation (default: 1)")
+    p.add_argument("--out", default="docs", help="output directory (default: docs)")
+
+
+def check_evaluation_args(args: argparse.Namespace) -> None:
+    if args.num_envs < 1 or args.duration <= 0:
+        raise UserError("--num-envs and --duration must be positive")
 
 
 def run_main(main) -> int:

@@ -81,6 +81,16 @@ def test_walking_analysis_writes_its_figures_and_table(runs, walk_run, tmp_path,
                    "--out", str(out)])
 
 
+@pytest.mark.parametrize("command", [climb, waist, walk, rsweep])
+def test_evaluations_refuse_empty_conditions(command):
+    """No episodes or no seconds per episode: refused before anything is built."""
+    required = {climb: ["--checkpoint", "x"], waist: ["--waist", "x", "--no-waist", "y"], walk: ["--checkpoint", "x"],
+                rsweep: ["--run", "a=x"]}[command]
+    for bad in (["--num-envs", "0"], ["--duration", "0"]):
+        with pytest.raises(UserError, match="must be positive"):
+            command.main(required + bad)
+
+
 def test_curves_take_the_task_from_the_run_config(runs, walk_run, tmp_path):
     """Both tasks log the same episode tags, so the panels follow config.json's task."""
     assert curves.run_task(walk_run) == "walk" and curves.run_task(runs / "waist") == "climb"

@@ -21,7 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from kleiyn_newton import terrain as T
-from kleiyn_newton.cli import ArgumentParser, UserError, check_within, load_stack, run_main
+from kleiyn_newton.cli import (
+    ArgumentParser, UserError, add_evaluation_args, check_evaluation_args, check_within, load_stack, run_main,
+)
 from kleiyn_newton.plotting import pyplot, save
 
 PAPER = ("paper (simulation): climbs 750, 900 and 1100 mm at v_z_ref 0.5 m/s, 750 mm only with the waist; "
@@ -41,11 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="commanded speeds on --speed-wall [m/s] (default: 0.2 0.3 0.4 0.5)")
     p.add_argument("--roughness", type=float, nargs="+", default=None, metavar="R",
                    help="wall roughness amplitudes [m] (default: 0 and the last training level's)")
-    p.add_argument("--duration", type=float, default=10.0, help="seconds per episode (default: 10)")
-    p.add_argument("--num-envs", type=int, default=64, help="episodes per condition (default: 64)")
-    p.add_argument("--device", default=None, help="cuda, cuda:N or cpu (default: cuda if available)")
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--out", default="docs", help="output directory (default: docs)")
+    add_evaluation_args(p, 10.0)
     return p
 
 
@@ -151,8 +149,7 @@ def target_line(rows: list[dict]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.num_envs < 1 or args.duration <= 0:
-        raise UserError("--num-envs and --duration must be positive")
+    check_evaluation_args(args)
     check_within("--wall-width", args.wall_width, T.EVAL_WIDTH_RANGE, "the chimney terrain")
     check_within("--speed-wall", args.speed_wall, T.EVAL_WIDTH_RANGE, "the chimney terrain")
     check_within("--roughness", args.roughness, T.EVAL_ROUGHNESS_RANGE, "the chimney terrain")

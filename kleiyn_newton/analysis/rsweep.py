@@ -19,7 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from kleiyn_newton.cli import ArgumentParser, UserError, load_stack, run_main
+from kleiyn_newton.cli import (
+    ArgumentParser, UserError, add_evaluation_args, check_evaluation_args, load_stack, run_main,
+)
 
 PAPER = {0.30: "climbs", 0.28: "climbs", 0.26: "climbs", 0.24: "does not climb", 0.22: "does not climb",
          "cgcl": "climbs"}
@@ -39,12 +41,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="a policy: label and checkpoint or run directory (repeat)")
     p.add_argument("--wall-width", type=float, default=0.90)
     p.add_argument("--vz", type=float, default=0.5)
-    p.add_argument("--duration", type=float, default=10.0)
-    p.add_argument("--num-envs", type=int, default=64)
-    p.add_argument("--device", default=None)
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--out", default="docs")
+    add_evaluation_args(p, 10.0)
     args = p.parse_args(argv)
+    check_evaluation_args(args)
     runs = [parse_run(r) for r in args.run]
     device = load_stack(args.device)
     from kleiyn_newton import evaluation as ev  # noqa: PLC0415

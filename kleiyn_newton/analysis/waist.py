@@ -18,7 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from kleiyn_newton.cli import ArgumentParser, UserError, load_stack, run_main
+from kleiyn_newton.cli import (
+    ArgumentParser, UserError, add_evaluation_args, check_evaluation_args, load_stack, run_main,
+)
 from kleiyn_newton.plotting import band, pyplot, save
 
 PAPER = "paper: the waist model scores higher on every wall, more so on narrower walls"
@@ -33,11 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--wall-width", type=float, nargs="+", default=[0.80, 0.90, 1.00, 1.10], metavar="W")
     p.add_argument("--vz", type=float, nargs="+", default=[0.2, 0.3, 0.4, 0.5])
     p.add_argument("--vz-trace", type=float, default=0.4, help="speed of the v_z(t) comparison (default: 0.4)")
-    p.add_argument("--duration", type=float, default=5.0, help="seconds per episode (paper: 5)")
-    p.add_argument("--num-envs", type=int, default=64, help="episodes per condition (default: 64)")
-    p.add_argument("--device", default=None, help="cuda, cuda:N or cpu (default: cuda if available)")
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--out", default="docs", help="output directory (default: docs)")
+    add_evaluation_args(p, 5.0, "seconds per episode (paper: 5)")
     return p
 
 
@@ -147,8 +145,7 @@ def markdown(rows: list[dict], widths, speeds) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.num_envs < 1 or args.duration <= 0:
-        raise UserError("--num-envs and --duration must be positive")
+    check_evaluation_args(args)
     if args.vz_trace not in args.vz:
         raise UserError(f"--vz-trace {args.vz_trace} is not one of --vz {args.vz}")
     device = load_stack(args.device)

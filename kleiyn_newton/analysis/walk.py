@@ -17,7 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from kleiyn_newton import terrain as T
-from kleiyn_newton.cli import ArgumentParser, UserError, check_within, load_stack, run_main
+from kleiyn_newton.cli import (
+    ArgumentParser, UserError, add_evaluation_args, check_evaluation_args, check_within, load_stack, run_main,
+)
 from kleiyn_newton.plotting import band, pyplot, save
 
 PAPER = "paper: walked outdoors over ~150 mm steps and slippery stones (no numbers given)"
@@ -32,11 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="flat ground: commanded forward speeds [m/s] (default: 0.25 0.5 0.75 1.0)")
     p.add_argument("--stairs-vx", type=float, default=0.5, help="stairs: commanded forward speed (default: 0.5)")
     p.add_argument("--step-height", type=float, default=0.15, help="stairs: riser height [m] (default: 0.15)")
-    p.add_argument("--duration", type=float, default=8.0, help="seconds per episode (default: 8)")
-    p.add_argument("--num-envs", type=int, default=64, help="episodes per condition (default: 64)")
-    p.add_argument("--device", default=None, help="cuda, cuda:N or cpu (default: cuda if available)")
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--out", default="docs", help="output directory (default: docs)")
+    add_evaluation_args(p, 8.0)
     return p
 
 
@@ -116,8 +114,7 @@ def markdown(rows: list[dict]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.num_envs < 1 or args.duration <= 0:
-        raise UserError("--num-envs and --duration must be positive")
+    check_evaluation_args(args)
     check_within("--step-height", args.step_height, T.EVAL_STEP_RANGE, "the stairs terrain")
     device = load_stack(args.device)
     from kleiyn_newton import evaluation as ev  # noqa: PLC0415
