@@ -49,6 +49,10 @@ def test_bracing_force_is_the_weight_share_held_by_friction_at_its_limit():
     f = T.bracing_force(20.0, 0.8)
     # 20 kg * 9.81 / 4 = 49.05 N up (friction); 49.05 / 0.8 = 61.3125 N normal, towards the robot.
     np.testing.assert_allclose(f, [-61.3125, 0.0, 49.05])
+    # One foot lifted: the wall with one foot holds half the weight, 98.1 N up, 122.625 N normal.
+    np.testing.assert_allclose(T.bracing_force(20.0, 0.8, feet=3), [-122.625, 0.0, 98.1])
+    with pytest.raises(ValueError, match="3 or 4 feet"):
+        T.bracing_force(20.0, 0.8, feet=2)
 
 
 def test_torques_are_the_moments_of_the_wall_force_about_each_joint_axis():

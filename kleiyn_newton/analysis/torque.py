@@ -12,7 +12,11 @@ surface) and the foot's height relative to the hip, finds the curve C of the sma
 and writes the heat map with C (docs/torque_map.png) and the values along C (docs/torque_curve.csv; a Markdown
 table on stdout).
 
-    python -m kleiyn_newton.analysis.torque [--out docs] [--mass 20] [--friction 0.8]
+``--feet 3`` is the stance of a climbing gait with one foot lifted (beyond the paper's model): the foot left alone
+on its wall carries that wall's whole share, half the weight by friction at the limit, so twice the four-foot load
+(docs/torque_map_3feet.png, docs/torque_curve_3feet.csv).
+
+    python -m kleiyn_newton.analysis.torque [--out docs] [--mass 20] [--friction 0.8] [--feet 4]
 """
 
 from __future__ import annotations
@@ -66,9 +70,13 @@ def hip_position() -> np.ndarray:
 # -- the bracing model ----------------------------------------------------------------------------------------------
 
 
-def bracing_force(mass: float, friction: float) -> np.ndarray:
-    """Force of the front wall on one foot: normal (towards -x, the robot) and friction (up), friction at its limit."""
-    weight_share = mass * G / 4.0
+def bracing_force(mass: float, friction: float, feet: int = 4) -> np.ndarray:
+    """Force of the front wall on one foot: normal (towards -x, the robot) and friction (up), friction at its limit.
+    On 4 feet each carries a quarter of the weight; on 3 the foot alone on its wall carries half (the normal force
+    is the same on both walls, so the wall with one foot holds as much by friction as the wall with two)."""
+    if feet not in (3, 4):
+        raise ValueError(f"a bracing stance stands on 3 or 4 feet, not {feet}")
+    weight_share = mass * G / (4.0 if feet == 4 else 2.0)
     return np.array([-weight_share / friction, 0.0, weight_share])
 
 
@@ -119,10 +127,10 @@ class TorqueMap:
         return rows
 
 
-def torque_map(mass: float = 20.0, friction: float = 0.8, distances=None, heights=None) -> TorqueMap:
+def torque_map(mass: float = 20.0, friction: float = 0.8, distances=None, heights=None, feet: int = 4) -> TorqueMap:
     distances = np.linspace(0.0, 0.50, 101) if distances is None else np.asarray(distances)
     heights = np.linspace(-0.50, 0.30, 161) if heights is None else np.asarray(heights)
-    f_ext = bracing_force(mass, friction)
+    f_ext = bracing_force(mass, friction, feet)
     tau = np.full((len(heights), len(distances), 3), np.nan)
     for j, d in enumerate(distances):
         forward = d - R.FOOT_RADIUS  # the foot sphere touches the wall
@@ -141,7 +149,7 @@ def chimney_wall_distance(width: float) -> float:
 # -- outputs ----------------------------------------------------------------------------------------------------------
 
 
-def plot(tmap: TorqueMap, path: Path, mass: float, friction: float) -> Path:
+def plot(tmap: TorqueMap, path: Path, mass: float, friction: float, feet: int = 4) -> Path:
     fig, ax = pyplot().subplots(figsize=(7.5, 5.5), dpi=120)
     peak = R.AK70_10.peak_torque
     mesh = ax.pcolormesh(tmap.wall_distance, tmap.foot_height, tmap.tau_max, shading="nearest", cmap="viridis",
@@ -159,7 +167,9 @@ def plot(tmap: TorqueMap, path: Path, mass: float, friction: float) -> Path:
         ax.text(d, tmap.foot_height[-1], f"{width:.2f} m", rotation=90, va="top", ha="right", fontsize=7, color="0.9")
     ax.set_xlabel("hip-to-wall distance [m]")
     ax.set_ylabel("foot height above the hip [m]")
-    ax.set_title(f"Bracing torque of one leg: {mass:g} kg on 4 feet, friction {friction:g} (grey: unreachable)")
+    load = "on 4 feet" if feet == 4 else "on 3 feet, the foot alone on its wall"
+    ax.set_title(f"Bracing torque of one leg: {mass:g} kg {load}, friction {friction:g} (grey: unreachable)",
+                 fontsize=None if feet == 4 else 9)
     ax.set_facecolor("0.5")
     ax.legend(loc="lower right")
     return save(fig, path)
@@ -188,6 +198,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="docs", help="directory for torque_map.png and torque_curve.csv (default: docs)")
     p.add_argument("--mass", type=float, default=20.0, help="robot mass of the model [kg] (paper: 20)")
     p.add_argument("--friction", type=float, default=0.8, help="foot-wall friction coefficient (paper: 0.8)")
+    p.add_argument("--feet", type=int, choices=(4, 3), default=4,
+                   help="4: the load shared by four feet (paper); 3: one foot lifted, the leg alone on its wall")
     return p
 
 
@@ -196,14 +208,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.mass <= 0 or args.friction <= 0:
         raise UserError("--mass and --friction must be positive")
     out = Path(args.out)
-    tmap = torque_map(args.mass, args.friction)
+    tmap = torque_map(args.mass, args.friction, feet=args.feet)
     rows = tmap.curve()
-    png = plot(tmap, out / "torque_map.png", args.mass, args.friction)
-    csv = write_curve(rows, out / "torque_curve.csv")
-    print(f"force on each foot: normal {-tmap.f_ext[0]:.1f} N, friction {tmap.f_ext[2]:.1f} N")
+    suffix = "" if args.feet == 4 else "_3feet"
+    png = plot(tmap, out / f"torque_map{suffix}.png", args.mass, args.friction, args.feet)
+    csv = write_curve(rows, out / f"torque_curve{suffix}.csv")
+    print(f"force on {'each foot' if args.feet == 4 else 'the foot alone on its wall'}: normal {-tmap.f_ext[0]:.1f} N, friction {tmap.f_ext[2]:.1f} N")
     print(markdown_table(rows))
     tau_c = np.array([r["tau_max"] for r in rows])
-    print(f"along C: max |tau| {tau_c.min():.1f} .. {tau_c.max():.1f} N m (paper: about {PAPER_TORQUE_ALONG_C:g} N m)")
+    paper = f"paper, on 4 feet: about {PAPER_TORQUE_ALONG_C:g} N m"
+    print(f"along C: max |tau| {tau_c.min():.1f} .. {tau_c.max():.1f} N m ({paper}; peak {R.AK70_10.peak_torque:g} N m)")
     print(f"wrote {png} and {csv}")
     return 0
 
