@@ -213,7 +213,8 @@ def main(argv: list[str] | None = None) -> int:
     suffix = "" if args.feet == 4 else "_3feet"
     png = plot(tmap, out / f"torque_map{suffix}.png", args.mass, args.friction, args.feet)
     csv = write_curve(rows, out / f"torque_curve{suffix}.csv")
-    print(f"force on {'each foot' if args.feet == 4 else 'the foot alone on its wall'}: normal {-tmap.f_ext[0]:.1f} N, friction {tmap.f_ext[2]:.1f} N")
+    foot = "each foot" if args.feet == 4 else "the foot alone on its wall"
+    print(f"force on {foot}: normal {-tmap.f_ext[0]:.1f} N, friction {tmap.f_ext[2]:.1f} N")
     print(markdown_table(rows))
     tau_c = np.array([r["tau_max"] for r in rows])
     paper = f"paper, on 4 feet: about {PAPER_TORQUE_ALONG_C:g} N m"
