@@ -1,4 +1,5 @@
-"""Command-line plumbing for train.py, play.py and the analysis commands: bad input ends in one line on stderr and exit status 2."""
+"""Command-line plumbing for train.py, play.py and the analysis commands: bad input ends in one line on stderr
+and exit status 2."""
 
 from __future__ import annotations
 

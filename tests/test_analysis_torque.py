@@ -95,3 +95,6 @@ def test_command_writes_the_map_and_the_curve(tmp_path, capsys):
     lines = (tmp_path / "torque_curve.csv").read_text().splitlines()
     assert lines[0] == "wall_distance,foot_height,tau_max,collar,hip,knee" and len(lines) > 50
     assert "paper: about 10 N m" in capsys.readouterr().out
+    assert T.main(["--out", str(tmp_path), "--feet", "3"]) == 0  # beside the four-foot files, not over them
+    assert (tmp_path / "torque_map_3feet.png").is_file() and (tmp_path / "torque_curve_3feet.csv").is_file()
+    assert "the foot alone on its wall: normal 122.6 N, friction 98.1 N" in capsys.readouterr().out

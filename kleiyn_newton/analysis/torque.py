@@ -127,7 +127,8 @@ class TorqueMap:
         return rows
 
 
-def torque_map(mass: float = 20.0, friction: float = 0.8, distances=None, heights=None, feet: int = 4) -> TorqueMap:
+def torque_map(mass: float = 20.0, friction: float = 0.8, distances=None, heights=None,
+               feet: int = 4) -> TorqueMap:
     distances = np.linspace(0.0, 0.50, 101) if distances is None else np.asarray(distances)
     heights = np.linspace(-0.50, 0.30, 161) if heights is None else np.asarray(heights)
     f_ext = bracing_force(mass, friction, feet)
@@ -217,8 +218,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"force on {foot}: normal {-tmap.f_ext[0]:.1f} N, friction {tmap.f_ext[2]:.1f} N")
     print(markdown_table(rows))
     tau_c = np.array([r["tau_max"] for r in rows])
-    paper = f"paper, on 4 feet: about {PAPER_TORQUE_ALONG_C:g} N m"
-    print(f"along C: max |tau| {tau_c.min():.1f} .. {tau_c.max():.1f} N m ({paper}; peak {R.AK70_10.peak_torque:g} N m)")
+    paper = f"paper: about {PAPER_TORQUE_ALONG_C:g} N m" + ("" if args.feet == 4 else " on 4 feet")
+    print(f"along C: max |tau| {tau_c.min():.1f} .. {tau_c.max():.1f} N m ({paper}; the motor's peak "
+          f"{R.AK70_10.peak_torque:g} N m)")
     print(f"wrote {png} and {csv}")
     return 0
 
