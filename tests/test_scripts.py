@@ -61,9 +61,10 @@ def test_keep_run_rejects_what_is_not_a_chunk_archive(tmp_path):
     assert not (tmp_path / "checkpoints").exists()
 
 
-def _bundle(root: Path, wheels: list[str]) -> bytes:
+def _bundle(root: Path, wheels: list[str], filler: int = 0) -> bytes:
     """A checkout at root (the script, pyproject.toml, git) with .devbundle/ as bundle.sh writes it: a tar of the
-    wheels split into 3 chunks, and the manifest. Returns the tar's bytes."""
+    wheels (and ``filler`` bytes more, as a real bundle's size) split into 3 chunks, and the manifest. Returns the
+    tar's bytes."""
     (root / "scripts").mkdir(parents=True)
     shutil.copy(REPO / "scripts/devbundle_resplit.sh", root / "scripts")
     shutil.copy(REPO / "pyproject.toml", root)
@@ -76,6 +77,10 @@ def _bundle(root: Path, wheels: list[str]) -> bytes:
             info = tarfile.TarInfo(w)
             info.size = len(data)
             tar.addfile(info, io.BytesIO(data))
+        if filler:
+            info = tarfile.TarInfo("filler.whl")
+            info.size = filler
+            tar.addfile(info, io.BytesIO(bytes(filler)))
     blob = buf.getvalue()
     (root / ".devbundle").mkdir()
     third = len(blob) // 3 + 1
@@ -99,6 +104,23 @@ def test_devbundle_resplit_keeps_the_bytes_and_counts_the_chunks(tmp_path):
     chunks = sorted((tmp_path / ".devbundle").glob("p[0-9]*"))
     assert b"".join(c.read_bytes() for c in chunks) == blob
     assert (tmp_path / ".devbundle/manifest").read_text() == f"{len(chunks)} /tmp/site\n"
+
+
+def test_devbundle_resplit_leaves_room_for_the_tree_and_the_kernel_cache(tmp_path):
+    """Without a size: every chunk fits a call's 63 MiB with the tracked tree, and the last one with the kernel
+    cache as well (which the last install call carries too), at the largest chunk size that does."""
+    mib = 1 << 20
+    blob = _bundle(tmp_path, WHEELS, filler=100 * mib)
+    (tmp_path / ".devbundle/wcache").mkdir()
+    (tmp_path / ".devbundle/wcache/warp_cache.tgz.00").write_bytes(bytes(40 * mib))
+    done = subprocess.run(["bash", "scripts/devbundle_resplit.sh"], cwd=tmp_path, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    sizes = [c.stat().st_size for c in sorted((tmp_path / ".devbundle").glob("p[0-9]*"))]
+    assert sum(sizes) == len(blob) and len(set(sizes[:-1])) == 1
+    # the tree (script, pyproject) rounds up to 1 MiB, the cache to 41: 62 MiB per chunk, 21 for the last one
+    assert sizes[0] <= 62 * mib and sizes[-1] <= 21 * mib
+    size = sizes[0] // mib + 1  # one MiB more would leave a last chunk too large for the cache beside it
+    assert len(blob) - (-(-len(blob) // (size * mib)) - 1) * size * mib > 21 * mib
 
 
 def test_devbundle_resplit_refuses_a_bundle_without_a_dependency(tmp_path):
