@@ -13,7 +13,7 @@ from kleiyn_newton import evaluation as ev
 from kleiyn_newton import training as tr
 
 ROOT = Path(__file__).resolve().parents[1]
-WALK_RUN = ROOT / "checkpoints" / "walk" / "cpu_flat"
+WALK_RUN = ROOT / "checkpoints" / "walk" / "lowstd_ramp"
 
 
 def forward_displacement(run: Path, v_x: float, seconds: float, device: str) -> tuple[float, float, bool]:
