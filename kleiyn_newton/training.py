@@ -24,8 +24,6 @@ from kleiyn_newton.tasks import TASKS, EnvConfig
 from kleiyn_newton.tasks.config import ControlConfig, CurriculumConfig, NoiseConfig, RandomizationConfig
 from kleiyn_newton.world import SimConfig
 
-CONFIG_FILE = RUN_CONFIG_FILE
-
 
 def default_train_cfg(task: str) -> dict:
     """rsl-rl 5.5.1 OnPolicyRunner configuration: PPO with separate actor and critic MLPs (512-256-128, ELU),
@@ -192,16 +190,16 @@ def _open_dict(node: dict) -> bool:
 
 
 def save_config(run_dir: Path, env_cfg: EnvConfig, train_cfg: dict, extra: dict | None = None) -> Path:
-    path = run_dir / CONFIG_FILE
+    path = run_dir / RUN_CONFIG_FILE
     data = {"env": env_config_to_dict(env_cfg), "train": train_cfg, **(extra or {})}
     atomic_write_text(path, json.dumps(data, indent=2, default=str))
     return path
 
 
 def load_config(run_dir: Path) -> tuple[EnvConfig, dict]:
-    path = run_dir / CONFIG_FILE
+    path = run_dir / RUN_CONFIG_FILE
     if not path.is_file():
-        raise UserError(f"no {CONFIG_FILE} in {run_dir}: not a kleiyn-newton run directory")
+        raise UserError(f"no {RUN_CONFIG_FILE} in {run_dir}: not a kleiyn-newton run directory")
     try:
         data = json.loads(path.read_text())
         env_cfg = env_config_from_dict(data["env"])

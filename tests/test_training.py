@@ -8,6 +8,7 @@ import pytest
 
 from kleiyn_newton import training as tr
 from kleiyn_newton.cli import UserError
+from kleiyn_newton.paths import RUN_CONFIG_FILE
 from kleiyn_newton.tasks import make_config
 
 
@@ -57,7 +58,7 @@ def test_an_action_noise_floor_reaches_the_policy_and_older_runs_load_with_the_n
     assert torch.allclose(actor.distribution.std, torch.full((3, 2), 0.2))
 
     tr.save_config(tmp_path, env, tr.default_train_cfg("climb"))
-    path = tmp_path / tr.CONFIG_FILE
+    path = tmp_path / RUN_CONFIG_FILE
     data = json.loads(path.read_text())
     del data["train"]["actor"]["distribution_cfg"]["std_range"]
     data["train"]["algorithm"]["entropy_coef"] = 0.001  # the run's own values stay
@@ -75,7 +76,7 @@ def test_runs_saved_before_the_box_terrain_keys_resume_on_what_they_trained_on(t
     env = make_config("climb")
     assert env.terrain_boxes and env.terrain_box_tile == 1.0 and env.terrain_box_arc_segments == 4
     tr.save_config(tmp_path, env, tr.default_train_cfg("climb"))
-    path = tmp_path / tr.CONFIG_FILE
+    path = tmp_path / RUN_CONFIG_FILE
     data = json.loads(path.read_text())
     for key in ("terrain_boxes", "terrain_box_tile", "terrain_box_arc_segments"):
         del data["env"][key]
