@@ -10,10 +10,10 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 [ -f .devbundle/manifest ] || { echo "devbundle_resplit.sh: no .devbundle/manifest; run bash ../shared/device/bundle.sh first" >&2; exit 1; }
-tree_mib=$(git ls-files -z | xargs -0 du -cb | tail -1 | awk '{print int($1 / 1048576) + 1}')
-mib() { du -cb "$@" 2>/dev/null | tail -1 | awk '{print int($1 / 1048576) + 1}'; }
+total_mib() { tail -1 | awk '{print int($1 / 1048576) + 1}'; }  # du -cb's total, rounded up to whole MiB
+tree_mib=$(git ls-files -z | xargs -0 du -cb | total_mib)
 room=$((63 - tree_mib))
-last_room=$((room - $(if [ -d .devbundle/wcache ]; then mib .devbundle/wcache; else echo 0; fi)))
+last_room=$((room - $(if [ -d .devbundle/wcache ]; then du -cb .devbundle/wcache | total_mib; else echo 0; fi)))
 total=$(cat .devbundle/p[0-9]* | wc -c)
 size="${1:-}"
 if [ -z "$size" ]; then  # the largest chunk size whose last chunk (what split leaves over) fits beside the cache
