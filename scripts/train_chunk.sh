@@ -4,6 +4,8 @@
 # carry to the next chunk (unpack into logs/, or keep it in the repository with scripts/keep_run.sh; then run this
 # again: it resumes).
 #   bash scripts/train_chunk.sh TASK RUN_NAME MINUTES OUTDIR [train.py options ...]
+# FORK_FROM=RUN_DIR starts a run that has no checkpoint yet from another run's latest one (a variant that goes on
+# from where that run stopped, in its own directory).
 # Several chunks may run side by side on one card (each packs its own file).
 set -euo pipefail
 task="$1" name="$2" minutes="$3" out="$4"
@@ -15,7 +17,11 @@ if ! compgen -G "$run/model_*.pt" > /dev/null && compgen -G "checkpoints/$task/$
     mkdir -p "$run" && cp "checkpoints/$task/$name"/* "$run/"
     echo "resuming the kept run checkpoints/$task/$name"
 fi
-if compgen -G "$run/model_*.pt" > /dev/null; then resume=(--resume "$run"); fi
+if compgen -G "$run/model_*.pt" > /dev/null; then
+    resume=(--resume "$run")
+elif [ -n "${FORK_FROM:-}" ]; then
+    resume=(--resume "$FORK_FROM") && echo "starting $run from $FORK_FROM"
+fi
 mkdir -p "$out"
 # rsl-rl prints its model layout and a git notice at start: keep the log to the training lines.
 python train.py --task "$task" --run-name "$name" --time-limit "$minutes" --save-interval 200 "${resume[@]}" "$@" 2>&1 \
