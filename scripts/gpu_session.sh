@@ -8,7 +8,7 @@
 # climbing variant beside the first; none: the climbing run alone), resumed when their checkpoints came with the
 # call (runs kept under checkpoints/ by scripts/keep_run.sh travel with the tree; or unpack the last chunk's .tgz
 # files into logs/ first). Extra train.py options: $CLIMB_SET and $WALK_SET (--set items, the latter for
-# the second run); $WALK_FORK: a run directory the second run starts from when it has no checkpoint of its own. Files written: measurements.tgz, TASK_RUN.tgz per run, train_*.log, session.log and
+# the second run); $CLIMB_FORK and $WALK_FORK: a run directory each starts from when it has no checkpoint of its own. Files written: measurements.tgz, TASK_RUN.tgz per run, train_*.log, session.log and
 # warp_cache_gpu.tgz.NN (the modules this machine compiled). The whole script keeps within $SESSION_S seconds
 # (default 540: a GPU call's 600 less the bundle's install): measurements are cut off past half of it, and the
 # training minutes shrink to what is left, so that the runs still pack their checkpoints. $MEASURE_S moves that
@@ -70,7 +70,7 @@ climb="${CLIMB_RUN:-braced}" walk="${WALK_RUN:-lowstd_ramp}"
 # a quarter of the climbing resets braced on the walls (docs/training.md: the policy never reached them on its own)
 climb_set="${CLIMB_SET:-env.terrain_boxes=true env.braced_start_share=0.25}"
 # shellcheck disable=SC2086  # the --set items are words
-bash scripts/train_chunk.sh climb "$climb" "$minutes" "$out" --set $s $r $climb_set \
+FORK_FROM="${CLIMB_FORK:-}" bash scripts/train_chunk.sh climb "$climb" "$minutes" "$out" --set $s $r $climb_set \
     > /tmp/gpu_session_climb.log 2>&1 &
 pids=($!)
 logs=(/tmp/gpu_session_climb.log)
