@@ -25,6 +25,7 @@ from tensordict import TensorDict
 import newton
 from kleiyn_newton import paths, robot
 from kleiyn_newton.assets.terrain import read_cell_table, write_terrain_usd
+from kleiyn_newton.kernels import assist as ka
 from kleiyn_newton.kernels import control as kc
 from kleiyn_newton.kernels import episodes as ke
 from kleiyn_newton.kernels import observations as ko
@@ -201,6 +202,8 @@ class KleiynEnv(VecEnv):
             raise ValueError(f"unknown task {cfg.task!r} (choose from: {', '.join(TASK_TERMS)})")
         if cfg.num_envs < 1:
             raise ValueError(f"num_envs must be a positive number of worlds, got {cfg.num_envs}")
+        if not cfg.gravity > 0:
+            raise ValueError(f"gravity must be a positive acceleration [m/s^2, downward], got {cfg.gravity}")
         self.cfg = cfg
         self.terms = TASK_TERMS[cfg.task]
         unknown = set(cfg.rewards) - set(self.terms)
@@ -222,6 +225,11 @@ class KleiynEnv(VecEnv):
             raise ValueError(f"braced_start_share must be within 0..1, got {share}")
         lo, hi = getattr(cfg, "braced_start_height", (0.0, 0.0))
         self._braced_start = (float(share), float(lo), float(hi))  # draw_starts' share and height range
+        assist = getattr(cfg, "weight_assist", None)  # the walking task has none
+        self._assist = assist if assist is not None and assist.enabled else None
+        if self._assist is not None and not 0.0 < assist.lightest <= assist.start <= 1.0:
+            raise ValueError(f"weight_assist needs 0 < lightest <= start <= 1, got lightest {assist.lightest}, "
+                             f"start {assist.start}")
         if share > 0:
             lowest = ChimneyCell().arc_height + robot.BRACE_DROP + robot.FOOT_RADIUS  # feet above the arcs
             if not lowest <= lo <= hi < cfg.success_height:
@@ -237,7 +245,8 @@ class KleiynEnv(VecEnv):
         if cfg.terrain_boxes:
             self._cell_boxes = cell_box_table(t, cfg.terrain_box_tile, cfg.terrain_box_arc_segments)
         self.world = World(
-            n, device, waist=cfg.waist, sim=cfg.sim, terrain=None if cfg.terrain_boxes else terrain, **t.spawn(cells),
+            n, device, waist=cfg.waist, sim=cfg.sim, gravity=cfg.gravity,
+            terrain=None if cfg.terrain_boxes else terrain, **t.spawn(cells),
             cell_boxes=None if self._cell_boxes is None else self._cell_boxes[cells], contact_forces=True,
             actuator_torques=False,  # the env drives the joints itself (_setup_actuators) and knows their torques
         )
@@ -263,6 +272,7 @@ class KleiynEnv(VecEnv):
             wp.copy(self.buf.level, wp.array(np.full(n, level0, dtype=np.int32), dtype=int))
             self._setup_sensors()
             self._randomize_physics()
+            self._setup_weight_assist()
         # The first episodes are drawn like every later one (braced starts included: an evaluation counts only each
         # world's first episode), and the solver starts from the reset state.
         self._restart_all()
@@ -379,6 +389,36 @@ class KleiynEnv(VecEnv):
             mu = m.shape_material_mu.numpy()[foot_shape]
             self.buf.foot_friction.assign(mu.astype(np.float32))
 
+    def _setup_weight_assist(self):
+        """Every world at ``weight_assist.start`` of gravity (kernels/assist.py); the critic then observes the
+        links' carried masses instead of their masses. Without the assist both are the model's."""
+        m, n = self.world.model, self.num_envs
+        self.weight_scale = wp.full(n, self._assist.start if self._assist else 1.0, dtype=float)
+        self.critic_mass = m.body_mass
+        if self._assist is not None:
+            self.critic_mass = wp.empty_like(m.body_mass)
+            self._set_weight_scale(np.full(n, self._assist.start))
+
+    def _set_weight_scale(self, scale: np.ndarray):
+        """Outside the step: every world's gravity scale, its gravity and its carried masses."""
+        m, n, bpw = self.world.model, self.num_envs, self.index.bodies_per_world
+        self.weight_scale.assign(scale.astype(np.float32))
+        g = m.gravity.numpy()
+        g[:n] = np.outer(scale, (0.0, 0.0, -self.cfg.gravity))
+        m.gravity.assign(g)
+        self.world.solver.notify_model_changed(newton.ModelFlags.MODEL_PROPERTIES)
+        wp.launch(ka.carried_masses, dim=(n, bpw), inputs=[m.body_mass, self.weight_scale, bpw, self.critic_mass])
+
+    def _weight_assist(self):
+        """Next gravity scale of the worlds in ``buf.reset`` (before their reset clears the episode's outcome)."""
+        a, b, m, n = self._assist, self.buf, self.world.model, self.num_envs
+        wp.launch(ka.update_weight, dim=n, inputs=[
+            b.reset, b.invalid, b.success, b.fell, b.max_height, b.spawn_height, a.climb_gain, a.stall_gain, a.step,
+            a.lightest, self.cfg.gravity, self.weight_scale, m.gravity])
+        self.world.solver.notify_model_changed(newton.ModelFlags.MODEL_PROPERTIES)
+        wp.launch(ka.carried_masses, dim=(n, self.index.bodies_per_world), inputs=[
+            m.body_mass, self.weight_scale, self.index.bodies_per_world, self.critic_mass])
+
     # -- the step ---------------------------------------------------------------------------------------------------
     def _substep(self):
         w, b, idx = self.world, self.buf, self.index
@@ -416,7 +456,7 @@ class KleiynEnv(VecEnv):
         wp.launch(ko.observations, dim=self.num_envs, inputs=[
             b.ang_vel_b, b.gravity_b, b.joint_pos, b.joint_vel, b.command, len(self.command_names), b.wall_dist,
             b.wall_normal_b, b.torque, b.base_pos, b.base_quat, b.base_vel, b.ang_vel_w, b.foot_friction,
-            self.world.model.body_mass, self.index.bodies_per_world, b.wrench, on * nz.ang_vel, on * nz.gravity,
+            self.critic_mass, self.index.bodies_per_world, b.wrench, on * nz.ang_vel, on * nz.gravity,
             on * nz.joint_pos, on * nz.joint_vel, on * nz.critic, cfg.seed, b.global_step, b.policy, b.critic])
 
     def _first_observation(self):
@@ -469,6 +509,8 @@ class KleiynEnv(VecEnv):
             b.time_out, b.invalid, b.max_height, b.spawn_height, b.base_pos, b.level, b.braced, b.last_episode,
             b.has_episode])
         self._curriculum()
+        if self._assist is not None:
+            self._weight_assist()
         wp.copy(b.last_actions, b.clipped)
         self._reset_masked()
         self._sample_commands_and_wrench()
@@ -545,6 +587,7 @@ class KleiynEnv(VecEnv):
         self._t_episode_length = t(b.episode_length)
         self._t_last_episode, self._t_has_episode = t(b.last_episode), t(b.has_episode)
         self._t_level, self._t_invalid = t(b.level), t(b.invalid)
+        self._t_weight_scale = t(self.weight_scale)
         # The penalty ramp's factor, read off a penalty's applied weight (the kernel is the one place it is computed).
         ramped = [k for k, name in enumerate(self.terms) if name != "termination" and self.cfg.rewards.get(name, 0) < 0]
         self._ramp_term = ramped[0] if self.cfg.penalty_ramp_steps > 0 and ramped else None
@@ -594,6 +637,8 @@ class KleiynEnv(VecEnv):
         log = dict(zip(self._log_names, means.unbind()))
         log[EPISODES_LOGGED] = count
         log["Curriculum/level"] = self._t_level.float().mean()
+        if self._assist is not None:
+            log["Curriculum/weight"] = self._t_weight_scale.mean()
         if self._ramp_term is not None:  # the factor applied at this step
             k = self._ramp_term
             log["Curriculum/penalty_scale"] = self._t_weights[k] / self._t_base_weights[k]
@@ -605,19 +650,27 @@ class KleiynEnv(VecEnv):
     # -- what a resumed run keeps ----------------------------------------------------------------------------------
     def state_dict(self) -> dict:
         """The environment's part of a checkpoint: the step counter (the curriculum schedule and the penalty ramp
-        follow it) and every world's curriculum level, so that a run trained in chunks goes on where it stopped."""
-        return {"global_step": int(self.buf.global_step.numpy()[0]),
-                "level": torch.from_numpy(self.buf.level.numpy().copy())}
+        follow it) and every world's curriculum level (and weight-assist scale), so that a run trained in chunks goes
+        on where it stopped."""
+        state = {"global_step": int(self.buf.global_step.numpy()[0]),
+                 "level": torch.from_numpy(self.buf.level.numpy().copy())}
+        if self._assist is not None:
+            state["weight_scale"] = torch.from_numpy(self.weight_scale.numpy().copy())
+        return state
 
     def load_state_dict(self, state: dict) -> bool:
-        """Continue from ``state_dict()``. The step counter always; the levels only for the same number of worlds
-        (returns whether they were restored): every world then starts a new episode at a cell of its saved level,
-        in its current column."""
+        """Continue from ``state_dict()``. The step counter always; the levels (and weight-assist scales, where
+        saved) only for the same number of worlds (returns whether they were restored): every world then starts a
+        new episode at a cell of its saved level, in its current column."""
         b = self.buf
         b.global_step.assign(np.array([int(state["global_step"])], dtype=np.int32))
         level = np.asarray(state["level"], dtype=np.int32)
         if level.shape != (self.num_envs,):
             return False
+        scale = state.get("weight_scale")
+        if self._assist is not None and scale is not None:
+            with wp.ScopedDevice(self.world.device):
+                self._set_weight_scale(np.clip(np.asarray(scale, dtype=np.float64), self._assist.lightest, 1.0))
         level = np.clip(level, 0, self.table.num_levels - 1)
         columns = self.table.column[b.cell.numpy()]
         with wp.ScopedDevice(self.world.device):

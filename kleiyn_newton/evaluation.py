@@ -58,7 +58,7 @@ def eval_config(train_cfg: EnvConfig, *, num_envs: int, duration: float, terrain
     """The training configuration turned into an evaluation: fixed terrain (as meshes) and commands, no curriculum
     moves, no pushes or external wrench (unless ``disturbances``), climbs from the floor (the paper's start; a share
     ``braced_starts`` braced on the walls instead, whatever share the policy trained with); friction, masses and
-    sensor noise as in training."""
+    sensor noise as in training; the robot's full weight (no weight assist)."""
     cfg = copy.deepcopy(train_cfg)
     cfg.num_envs = num_envs
     cfg.episode_length_s = duration
@@ -70,6 +70,7 @@ def eval_config(train_cfg: EnvConfig, *, num_envs: int, duration: float, terrain
     cfg.curriculum = dataclasses.replace(cfg.curriculum, mode="fixed", start_level=0)
     if hasattr(cfg, "braced_start_share"):  # the climbing task's
         cfg.braced_start_share = braced_starts
+        cfg.weight_assist = dataclasses.replace(cfg.weight_assist, enabled=False)
     if not disturbances:
         cfg.randomization = dataclasses.replace(
             cfg.randomization, push_velocity=(0.0, 0.0), external_force=0.0, external_torque=0.0)

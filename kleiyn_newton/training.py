@@ -22,6 +22,7 @@ from kleiyn_newton.cli import UserError
 from kleiyn_newton.paths import RUN_CONFIG_FILE
 from kleiyn_newton.tasks import TASKS, EnvConfig
 from kleiyn_newton.tasks.config import ControlConfig, CurriculumConfig, NoiseConfig, RandomizationConfig
+from kleiyn_newton.tasks.climb import WeightAssistConfig
 from kleiyn_newton.world import SimConfig
 
 
@@ -80,7 +81,7 @@ def env_config_to_dict(cfg: EnvConfig) -> dict:
 
 
 _NESTED = {"control": ControlConfig, "randomization": RandomizationConfig, "noise": NoiseConfig,
-           "curriculum": CurriculumConfig, "sim": SimConfig}
+           "curriculum": CurriculumConfig, "sim": SimConfig, "weight_assist": WeightAssistConfig}
 
 
 def _tuples(value):

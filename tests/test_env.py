@@ -753,3 +753,87 @@ def test_episodes_from_braced_starts_leave_the_curriculum_and_the_logs_alone():
         0.02, 2.0, 0.8, a([0], int), 1000, 3, 2, 0, braced, level, cell])
     np.testing.assert_array_equal(level.numpy(), [1, 2])
     assert cell.numpy()[0] // 2 == 1 and cell.numpy()[1] // 2 == 2  # level-major cells, 2 columns
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Weight assist
+# ---------------------------------------------------------------------------------------------------------------------
+
+
+def weight_rule(scale, success, fell, invalid, gain, a):
+    """numpy reference of the weight-assist rule (tasks/climb.py WeightAssistConfig)."""
+    if invalid:
+        return scale
+    if success or gain >= a.climb_gain:
+        scale += a.step
+    elif fell or gain < a.stall_gain:
+        scale -= a.step
+    return min(max(scale, a.lightest), 1.0)
+
+
+def test_weight_assist_rule_by_hand():
+    from kleiyn_newton.kernels import assist as ka
+    from kleiyn_newton.tasks.climb import WeightAssistConfig
+
+    a = WeightAssistConfig(enabled=True, start=0.5, lightest=0.3, step=0.1, climb_gain=1.0, stall_gain=0.3)
+    # climbed, succeeded, fell, stalled, in between, exploded, at the ceiling, at the floor, not reset
+    scale = [0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.95, 0.35, 0.5]
+    success = [0, 1, 0, 0, 0, 0, 1, 0, 0]
+    fell = [0, 0, 1, 0, 0, 0, 0, 1, 1]
+    invalid = [0, 0, 0, 0, 0, 1, 0, 0, 0]
+    spawn = np.full(9, 0.4)
+    peak = spawn + [1.2, 0.1, 1.5, 0.1, 0.6, 2.0, 3.0, 0.0, 0.0]
+    reset = [True] * 8 + [False]
+    c = lambda v, dtype=float: wp.array(np.asarray(v), dtype=dtype, device="cpu")  # noqa: E731
+    s, g = c(scale), c(np.zeros((9, 3)), wp.vec3)
+    wp.launch(ka.update_weight, dim=9, device="cpu", inputs=[
+        c(reset, wp.bool), c(invalid, int), c(success, int), c(fell, int), c(peak), c(spawn), a.climb_gain,
+        a.stall_gain, a.step, a.lightest, 9.81, s, g])
+    want = [weight_rule(scale[w], success[w], fell[w], invalid[w], peak[w] - spawn[w], a) if reset[w] else scale[w]
+            for w in range(9)]
+    np.testing.assert_allclose(s.numpy(), want, rtol=1e-6)
+    np.testing.assert_allclose(want[:5], [0.6, 0.6, 0.6, 0.4, 0.5])  # the rule as the config's comment states it
+    moved = [w for w in range(9) if reset[w] and not invalid[w]]
+    np.testing.assert_allclose(g.numpy()[moved], [[0.0, 0.0, -9.81 * want[w]] for w in moved], rtol=1e-6)
+    np.testing.assert_array_equal(g.numpy()[[5, 8]], 0.0)  # untouched
+
+
+def test_weight_assist_lightens_the_robot_in_the_physics(small_climb_terrain):
+    """Standing still on the floor, the ground carries each world's weight times its gravity scale (the contact
+    forces on the sensed links, feet included, against m g s); the critic sees the carried masses; a resumed run
+    gets its scales back."""
+    from kleiyn_newton.tasks.climb import WeightAssistConfig
+
+    cfg = climb_config(small_climb_terrain, weight_assist=WeightAssistConfig(enabled=True, start=0.5, step=0.2))
+    cfg.randomization = dataclasses.replace(cfg.randomization, push_velocity=(0.0, 0.0), external_force=0.0,
+                                            external_torque=0.0)
+    env = KleiynEnv(cfg, "cpu")
+    scales = np.array([0.3, 0.5, 0.8, 1.0])
+    env.load_state_dict({"global_step": 0, "level": torch.zeros(N, dtype=torch.int32),
+                         "weight_scale": torch.tensor(scales)})
+    for _ in range(60):  # 1.2 s: settled
+        obs, *_ = env.step(torch.zeros(N, env.num_actions))
+    mass = env.world.model.body_mass.numpy().reshape(N, -1)
+    force = env.sensor.total_force.numpy().reshape(N, -1, 3)  # rows w * 10 + k: every link that can touch
+    np.testing.assert_allclose(np.abs(force[:, :, 2].sum(1)), mass.sum(1) * 9.81 * scales, rtol=0.02)
+    np.testing.assert_allclose(obs["critic"][:, CRITIC_LAYOUT["link_mass"]].numpy(), mass * scales[:, None], rtol=1e-5)
+    assert float(env._log()["Curriculum/weight"]) == pytest.approx(scales.mean())
+    np.testing.assert_allclose(env.state_dict()["weight_scale"].numpy(), scales, rtol=1e-6)
+    # The step's own update at a reset (what the graph runs): world 0 succeeded, world 3 fell; both reach MuJoCo.
+    b = env.buf
+    b.reset.assign(np.array([True, False, False, True]))
+    b.success.assign(np.array([1, 0, 0, 0], dtype=np.int32))
+    b.fell.assign(np.array([0, 0, 0, 1], dtype=np.int32))
+    env._weight_assist()
+    b.reset.zero_()
+    scales += [cfg.weight_assist.step, 0.0, 0.0, -cfg.weight_assist.step]
+    np.testing.assert_allclose(env.weight_scale.numpy(), scales, rtol=1e-6)
+    for _ in range(30):
+        env.step(torch.zeros(N, env.num_actions))
+    force = env.sensor.total_force.numpy().reshape(N, -1, 3)
+    np.testing.assert_allclose(np.abs(force[:, :, 2].sum(1)), mass.sum(1) * 9.81 * scales, rtol=0.03)
+    # The evaluation's config carries the full weight.
+    from kleiyn_newton.evaluation import eval_config
+
+    assert not eval_config(cfg, num_envs=1, duration=1.0, terrain="climb_eval", commands={"v_z": (0.5, 0.5)}
+                           ).weight_assist.enabled

@@ -29,6 +29,21 @@ CLIMB_REWARDS = {
 
 
 @dataclass
+class WeightAssistConfig:
+    """A curriculum on the robot's weight (not in the paper; off by default; kernels/assist.py): every world starts at
+    ``start`` of gravity, one ``step`` heavier after an episode that climbed ``climb_gain`` [m] above its start (or
+    succeeded), one lighter after one that fell or stayed within ``stall_gain`` [m] of it, within [lightest, 1].
+    Evaluations (play.py) always run at full gravity."""
+
+    enabled: bool = False
+    start: float = 0.5
+    lightest: float = 0.3
+    step: float = 0.05
+    climb_gain: float = 1.0
+    stall_gain: float = 0.3
+
+
+@dataclass
 class ClimbConfig(EnvConfig):
     task: str = "climb"
     terrain: str = "climb_grid"
@@ -56,6 +71,7 @@ class ClimbConfig(EnvConfig):
     # torque (docs/training.md).
     default_brace_gap: float = 0.0
     fall_gravity_z: float = 0.2  # terminate when the gravity direction's z in the body frame exceeds this
+    weight_assist: WeightAssistConfig = field(default_factory=WeightAssistConfig)
     tracking_sigma: float = 0.01  # f(x, sigma) of the tracking term
     base_height_target: float = 0.6  # [m] of the base-height term
     low_foot_height: float = 0.2  # [m] of the low-foot term

@@ -98,6 +98,9 @@ class EnvConfig:
     # zero (CPU probes: docs/training.md). Termination and the positive terms keep their weights throughout.
     penalty_ramp_steps: int = 0
     penalty_ramp_start: float = 0.1
+    # Gravity [m/s^2, downward] of every world. Below 9.81 the robot weighs less, so that fewer feet hold it on the
+    # walls (a curriculum probe: docs/training.md, "lighter robot"); evaluations and the paper use 9.81.
+    gravity: float = 9.81
     control: ControlConfig = field(default_factory=ControlConfig)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     noise: NoiseConfig = field(default_factory=NoiseConfig)
