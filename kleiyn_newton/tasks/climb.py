@@ -33,7 +33,7 @@ class WeightAssistConfig:
     """A curriculum on the robot's weight (not in the paper; off by default; kernels/assist.py): every world starts at
     ``start`` of gravity, one ``step`` heavier after an episode that climbed ``climb_gain`` [m] above its start (or
     succeeded), one lighter after one that fell or stayed within ``stall_gain`` [m] of it, within [lightest, 1].
-    Evaluations (play.py) always run at full gravity."""
+    Evaluations (play.py) run without it, at ``gravity``."""
 
     enabled: bool = False
     start: float = 0.5

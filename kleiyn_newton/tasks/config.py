@@ -99,7 +99,7 @@ class EnvConfig:
     penalty_ramp_steps: int = 0
     penalty_ramp_start: float = 0.1
     # Gravity [m/s^2, downward] of every world. Below 9.81 the robot weighs less, so that fewer feet hold it on the
-    # walls (a curriculum probe: docs/training.md, "lighter robot"); evaluations and the paper use 9.81.
+    # walls (a probe: docs/training.md, "lighter robot"). The paper's is 9.81; play.py takes the run's unless --set.
     gravity: float = 9.81
     control: ControlConfig = field(default_factory=ControlConfig)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
