@@ -392,32 +392,33 @@ class KleiynEnv(VecEnv):
     def _setup_weight_assist(self):
         """Every world at ``weight_assist.start`` of gravity (kernels/assist.py); the critic then observes the
         links' carried masses instead of their masses. Without the assist both are the model's."""
-        m, n = self.world.model, self.num_envs
-        self.weight_scale = wp.full(n, self._assist.start if self._assist else 1.0, dtype=float)
+        m = self.world.model
+        self.weight_scale = wp.ones(self.num_envs, dtype=float)
         self.critic_mass = m.body_mass
         if self._assist is not None:
             self.critic_mass = wp.empty_like(m.body_mass)
-            self._set_weight_scale(np.full(n, self._assist.start))
+            self._set_weight_scale(np.full(self.num_envs, self._assist.start))
 
     def _set_weight_scale(self, scale: np.ndarray):
-        """Outside the step: every world's gravity scale, its gravity and its carried masses."""
-        m, n, bpw = self.world.model, self.num_envs, self.index.bodies_per_world
+        """Outside the step: every world's gravity scale and its gravity."""
         self.weight_scale.assign(scale.astype(np.float32))
-        g = m.gravity.numpy()
-        g[:n] = np.outer(scale, (0.0, 0.0, -self.cfg.gravity))
-        m.gravity.assign(g)
-        self.world.solver.notify_model_changed(newton.ModelFlags.MODEL_PROPERTIES)
-        wp.launch(ka.carried_masses, dim=(n, bpw), inputs=[m.body_mass, self.weight_scale, bpw, self.critic_mass])
+        self.world.model.set_gravity(np.outer(scale, (0.0, 0.0, -self.cfg.gravity)))  # the local worlds'
+        self._publish_weight()
 
     def _weight_assist(self):
         """Next gravity scale of the worlds in ``buf.reset`` (before their reset clears the episode's outcome)."""
-        a, b, m, n = self._assist, self.buf, self.world.model, self.num_envs
-        wp.launch(ka.update_weight, dim=n, inputs=[
+        a, b = self._assist, self.buf
+        wp.launch(ka.update_weight, dim=self.num_envs, inputs=[
             b.reset, b.invalid, b.success, b.fell, b.max_height, b.spawn_height, a.climb_gain, a.stall_gain, a.step,
-            a.lightest, self.cfg.gravity, self.weight_scale, m.gravity])
+            a.lightest, self.cfg.gravity, self.weight_scale, self.world.model.gravity])
+        self._publish_weight()
+
+    def _publish_weight(self):
+        """The model's per-world gravity into MuJoCo, and the carried masses into the critic's buffer."""
+        m, bpw = self.world.model, self.index.bodies_per_world
         self.world.solver.notify_model_changed(newton.ModelFlags.MODEL_PROPERTIES)
-        wp.launch(ka.carried_masses, dim=(n, self.index.bodies_per_world), inputs=[
-            m.body_mass, self.weight_scale, self.index.bodies_per_world, self.critic_mass])
+        wp.launch(ka.carried_masses, dim=(self.num_envs, bpw), inputs=[
+            m.body_mass, self.weight_scale, bpw, self.critic_mass])
 
     # -- the step ---------------------------------------------------------------------------------------------------
     def _substep(self):
