@@ -52,6 +52,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default=None, help="cuda, cuda:N or cpu (default: cuda if available, else cpu)")
     p.add_argument("--no-waist", action="store_true", default=None, help="default: the run's robot variant")
     p.add_argument("--disturbances", action="store_true", help="keep training's pushes and external wrench")
+    p.add_argument("--boxes", action="store_true",
+                   help="climb: the chimney as the training's boxes (env.terrain_box_tile, "
+                        "env.terrain_box_arc_segments), not as meshes")
+    p.add_argument("--stochastic", action="store_true",
+                   help="sample actions from the policy's distribution, as training does (default: its mean)")
     p.add_argument("--braced-starts", type=float, default=0.0, metavar="SHARE",
                    help="climb: share of episodes that start braced on the walls (default 0: standing on the floor, "
                         "the paper's start, also for a policy trained with braced starts)")
@@ -95,6 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     task = args.task or train_env.task
     if task != train_env.task:
         raise UserError(f"checkpoint {ckpt} is a {train_env.task!r} policy, not {task!r}")
+    if task != "climb" and args.boxes:
+        raise UserError("--boxes is the climbing evaluation's (a chimney as boxes)")
     if task == "climb" and args.ground != "flat":
         raise UserError("--ground is the walking evaluation's; a climbing policy is evaluated in chimneys")
     if args.no_waist is not None:
@@ -121,12 +128,13 @@ def main(argv: list[str] | None = None) -> int:
             env, runner, trace = ev.climb_condition(
                 ckpt, train_env, train_cfg, width, values, num_envs=args.num_envs, duration=duration, device=device,
                 seed=args.seed, wall_length=args.wall_length, radius=args.radius, roughness=args.roughness,
-                disturbances=args.disturbances, braced_starts=args.braced_starts, torques=True, cache=CACHE_DIR)
+                disturbances=args.disturbances, braced_starts=args.braced_starts, boxes=args.boxes,
+                stochastic=args.stochastic, torques=True, cache=CACHE_DIR)
         else:
             env, runner, trace, full_cmd = ev.walk_condition(
                 ckpt, train_env, train_cfg, values, num_envs=args.num_envs, duration=duration, device=device,
                 seed=args.seed, ground=args.ground, step_height=args.step_height, disturbances=args.disturbances,
-                torques=True, cache=CACHE_DIR)
+                stochastic=args.stochastic, torques=True, cache=CACHE_DIR)
         for k, v in enumerate(values):
             rows = np.arange(k * args.num_envs, (k + 1) * args.num_envs)
             if task == "climb":
@@ -165,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_record or args.video:
         rec_cfg = dataclasses.replace(record_cfg, num_envs=1)
         env = KleiynEnv(rec_cfg, device)
-        _, policy = ev.load_policy(ckpt, env, train_cfg)
+        _, policy = ev.load_policy(ckpt, env, train_cfg, args.stochastic)
         first = conditions[0][1][0]
         ev.set_commands(env, np.array([[first]] if task == "climb" else [[first, 0.0, 0.0]], dtype=np.float32))
         if not args.no_record:

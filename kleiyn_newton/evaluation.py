@@ -54,17 +54,20 @@ def stairs_terrain(kind: str, step: float, reach: float, *, cache: Path) -> Path
 
 
 def eval_config(train_cfg: EnvConfig, *, num_envs: int, duration: float, terrain: str, commands: dict,
-                disturbances: bool = False, braced_starts: float = 0.0) -> EnvConfig:
-    """The training configuration turned into an evaluation: fixed terrain (as meshes) and commands, no curriculum
-    moves, no pushes or external wrench (unless ``disturbances``), climbs from the floor (the paper's start; a share
-    ``braced_starts`` braced on the walls instead, whatever share the policy trained with); friction, masses and
-    sensor noise as in training; the robot's full weight (no weight assist)."""
+                disturbances: bool = False, braced_starts: float = 0.0, boxes: bool = False) -> EnvConfig:
+    """The training configuration turned into an evaluation: fixed terrain (as meshes; a chimney as the training's
+    boxes if ``boxes``) and commands, no curriculum moves, no pushes or external wrench (unless ``disturbances``),
+    climbs from the floor (the paper's start; a share ``braced_starts`` braced on the walls instead, whatever share
+    the policy trained with); friction, masses and sensor noise as in training; the robot's full weight (no weight
+    assist)."""
     cfg = copy.deepcopy(train_cfg)
     cfg.num_envs = num_envs
     cfg.episode_length_s = duration
     cfg.terrain = terrain
     cfg.fixed_radius = None
-    cfg.terrain_boxes = False  # the walls as specified, roughness included, whatever the policy was trained on
+    # The walls as specified, roughness included, whatever the policy was trained on; ``boxes``: as the training's
+    # box approximation (its arc slabs and wall tiles), to tell what the policy learnt from the approximation.
+    cfg.terrain_boxes = boxes
     cfg.commands = commands
     cfg.command_resample_s = duration + 1.0  # never resampled within the episode
     cfg.curriculum = dataclasses.replace(cfg.curriculum, mode="fixed", start_level=0)
@@ -85,15 +88,19 @@ def set_commands(env, values: np.ndarray) -> None:
     env._observations()
 
 
-def load_policy(path: Path, env, train_cfg: dict):
-    """The deterministic actor of a checkpoint, checked against the environment's observation sizes."""
+def load_policy(path: Path, env, train_cfg: dict, stochastic: bool = False):
+    """The deterministic actor of a checkpoint (``stochastic``: sampling its action distribution, as training
+    does), checked against the environment's observation sizes."""
     from kleiyn_newton.training import Runner  # noqa: PLC0415
 
     data = read_checkpoint(path)
     check_compatible(data, env, path)
     runner = Runner(env, train_cfg, None, env.device, meta={})
     runner.alg.load(data, None, True)
-    return runner, runner.get_inference_policy(env.device)
+    actor = runner.get_inference_policy(env.device)
+    if stochastic:
+        return runner, lambda obs: actor(obs, stochastic_output=True)
+    return runner, actor
 
 
 # -- rollouts -------------------------------------------------------------------------------------------------------
@@ -144,23 +151,25 @@ def rollout(env, policy, steps: int, recorder=None, torques: bool = False) -> di
 def climb_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, width: float, speeds: list[float], *,
                     num_envs: int, duration: float, device: str, seed: int, wall_length: float | None = None,
                     radius: float = 0.0, roughness: float | None = None, disturbances: bool = False,
-                    braced_starts: float = 0.0, torques: bool = False, cache: Path):
-    """One evaluation chimney of ``width`` (arc radius ``radius``, wall ``roughness``: chimney_terrain's defaults):
-    ``num_envs`` episodes for every commanded speed, all in parallel (world k * num_envs + i runs episode i of speed
-    k), from the floor or, a share ``braced_starts`` of them, braced on the walls. Returns (env, runner, trace)."""
+                    braced_starts: float = 0.0, boxes: bool = False, stochastic: bool = False, torques: bool = False,
+                    cache: Path):
+    """One evaluation chimney of ``width`` (arc radius ``radius``, wall ``roughness``: chimney_terrain's defaults;
+    meshes, or ``boxes`` as in training): ``num_envs`` episodes for every commanded speed, all in parallel (world
+    k * num_envs + i runs episode i of speed k), from the floor or, a share ``braced_starts`` of them, braced on the
+    walls; ``stochastic``: actions sampled as in training. Returns (env, runner, trace)."""
     n = num_envs * len(speeds)
     terrain = str(chimney_terrain(width, radius=radius, roughness=roughness, length=wall_length, cache=cache))
     cfg = eval_config(train_env, num_envs=n, duration=duration, terrain=terrain,
                       commands={"v_z": (min(speeds), max(speeds))}, disturbances=disturbances,
-                      braced_starts=braced_starts)
+                      braced_starts=braced_starts, boxes=boxes)
     command = np.repeat(np.asarray(speeds, dtype=np.float32), num_envs)[:, None]
     return _run_condition(cfg, f"wall {width:.2f} m", ckpt, train_cfg, command, device=device, seed=seed,
-                          torques=torques)
+                          stochastic=stochastic, torques=torques)
 
 
 def walk_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, speeds: list[float], *, num_envs: int,
                    duration: float, device: str, seed: int, ground: str = "flat", step_height: float = 0.15,
-                   disturbances: bool = False, torques: bool = False, cache: Path):
+                   disturbances: bool = False, stochastic: bool = False, torques: bool = False, cache: Path):
     """``num_envs`` walking episodes for every commanded forward speed, all in parallel (world k * num_envs + i runs
     episode i of speed k), on flat ground or on stairs (``ground`` stairs_up or stairs_down, risers ``step_height``
     high). Returns (env, runner, trace, commands: worlds x (v_x, v_y, omega_z))."""
@@ -173,18 +182,20 @@ def walk_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, speeds: li
                       disturbances=disturbances)
     where = f"{ground} ({step_height * 1000:.0f} mm risers)" if stairs else "flat ground"
     command = np.c_[np.repeat(np.asarray(speeds, dtype=np.float32), num_envs), np.zeros((n, 2), dtype=np.float32)]
-    return *_run_condition(cfg, where, ckpt, train_cfg, command, device=device, seed=seed, torques=torques), command
+    return *_run_condition(cfg, where, ckpt, train_cfg, command, device=device, seed=seed, stochastic=stochastic,
+                           torques=torques), command
 
 
 def _run_condition(cfg: EnvConfig, where: str, ckpt: Path, train_cfg: dict, command: np.ndarray, *, device: str,
-                   seed: int, torques: bool):
+                   seed: int, stochastic: bool, torques: bool):
     """commanded_policy's worlds, rolled out for cfg's duration. Returns (env, runner, trace)."""
-    env, runner, policy = commanded_policy(cfg, where, ckpt, train_cfg, command, device=device, seed=seed)
+    env, runner, policy = commanded_policy(cfg, where, ckpt, train_cfg, command, device=device, seed=seed,
+                                           stochastic=stochastic)
     return env, runner, rollout(env, policy, round(cfg.episode_length_s / cfg.sim.control_dt), torques=torques)
 
 
 def commanded_policy(cfg: EnvConfig, where: str, ckpt: Path, train_cfg: dict, command: np.ndarray, *, device: str,
-                     seed: int):
+                     seed: int, stochastic: bool = False):
     """Build the evaluation ``cfg``'s worlds (``where``: what to call them in the progress line), load the policy
     into them and command each world its row of ``command``. Returns (env, runner, policy)."""
     from kleiyn_newton.cli import heartbeat  # noqa: PLC0415
@@ -194,7 +205,7 @@ def commanded_policy(cfg: EnvConfig, where: str, ckpt: Path, train_cfg: dict, co
     print(f"{where}: {cfg.num_envs} worlds on {device} ...", flush=True)
     with heartbeat("building the environment"):
         env = KleiynEnv(cfg, device)
-    runner, policy = load_policy(ckpt, env, train_cfg)
+    runner, policy = load_policy(ckpt, env, train_cfg, stochastic)
     set_commands(env, command)
     return env, runner, policy
 

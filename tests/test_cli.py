@@ -133,6 +133,16 @@ def test_play_writes_metrics_plots_recording_and_a_matching_export(trained, tmp_
     # TorchScript too.
     jit = torch.jit.load(str(ev.export_policy(runner, "jit", tmp_path / "policy.pt")))
     np.testing.assert_allclose(jit(obs["policy"]).detach().numpy(), expected, atol=1e-5, rtol=1e-5)
+    # play.py --stochastic: actions drawn around that mean with the checkpoint's own action std (as in training).
+    _, sampler = ev.load_policy(tr.find_checkpoint(run), env, train_cfg, stochastic=True)
+    with torch.inference_mode():
+        draws = np.stack([sampler(obs).numpy() for _ in range(400)])  # draws x worlds x actions
+    saved = torch.load(tr.find_checkpoint(run), weights_only=False)["actor_state_dict"]["distribution.std_param"]
+    lo, hi = train_cfg["actor"]["distribution_cfg"].get("std_range", (0.0, np.inf))
+    std = np.clip(saved.numpy(), lo, hi)
+    dev = draws - expected[None]
+    np.testing.assert_allclose(dev.mean(axis=0), 0.0, atol=4 * std.max() / np.sqrt(400))
+    np.testing.assert_allclose(dev.std(axis=0), np.broadcast_to(std, dev.shape[1:]), rtol=0.15)
 
 
 def _cli(script: str, *args: str) -> subprocess.CompletedProcess:
@@ -169,6 +179,8 @@ def test_bad_input_gets_one_line_errors(trained, tmp_path):
     _one_line_error(_cli("play.py", "--checkpoint", str(run), "--step-height", "0.4"), "--step-height")
     if task == "climb":
         _one_line_error(_cli("play.py", "--checkpoint", str(run), "--ground", "stairs_up"), "--ground")
+    else:
+        _one_line_error(_cli("play.py", "--checkpoint", str(run), "--boxes"), "--boxes")
     _one_line_error(_cli("train.py", "--resume", str(tmp_path / "missing")), "not found")
     if task == "walk":
         # A walking policy (35 actor inputs) cannot drive the climbing task (33): refused before any rollout.
@@ -215,6 +227,9 @@ def test_evaluation_uses_the_specified_walls_whatever_the_training_terrain(tmp_p
     assert cfg.curriculum.mode == "fixed" and cfg.commands == {"vz": (0.5, 0.5)} and cfg.num_envs == 3
     assert cfg.command_resample_s > cfg.episode_length_s == 4.0
     assert trained_on.terrain_boxes  # the training config itself is left as it was
+    # play.py --boxes: the chimney as the training's boxes instead (what the policy met in training).
+    assert eval_config(trained_on, num_envs=3, duration=4.0, terrain="/tmp/cell.usdc", commands={"vz": (0.5, 0.5)},
+                       boxes=True).terrain_boxes
     # play.py --radius / --roughness: the chimney's arc and walls as asked (e.g. the curriculum's first level).
     from kleiyn_newton.assets.terrain import read_cell_table
     from kleiyn_newton.evaluation import chimney_terrain
