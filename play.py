@@ -5,14 +5,15 @@ latest checkpoint).
 Climbing: one chimney per --wall-width (by default sharp corners, r = 0, and the last training level's roughness;
 --radius 0.3 --roughness 0 is the curriculum's first level), every --vz commanded in parallel, --num-envs episodes
 per condition, foot friction and masses randomised as in training (no pushes or external wrench unless
---disturbances). Walking: forward speed commands --vx on --ground flat, or on stairs of --step-height risers
-(stairs_up: from a pit, climbing out; stairs_down: from a plateau, descending), where an episode that crosses 3
-risers without falling counts as over the stairs.
+--disturbances; the chimney as the training's boxes with --boxes). Walking: forward speed commands --vx on --ground
+flat, or on stairs of --step-height risers (stairs_up: from a pit, climbing out; stairs_down: from a plateau,
+descending), where an episode that crosses 3 risers without falling counts as over the stairs.
 
 Writes into --out (default RUN/play/DATE_TIME): metrics.json (also --metrics-json PATH), plots (climb.png: z(t)
 and v_z(t); walk.png: commanded vs actual v_x, and z(t) on stairs), rollout.usda (a USD animation of one episode; any USD viewer
 opens it: usdview, Omniverse, Blender), and with --video rollout.mp4 (headless OpenGL: needs pyglet, imageio-ffmpeg
 and an EGL driver, present on the GPU machine, not on a plain CPU box: there the video is skipped with a note).
+The policy acts by its mean unless --stochastic (actions sampled from its distribution, as in training).
 --export onnx|jit writes the actor with its observation normaliser (policy.onnx: one file, dynamic batch).
 Task, robot variant and everything else come from the run's config.json unless given here.
 """
