@@ -99,6 +99,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.save_interval is not None:
         train_cfg["save_interval"] = args.save_interval
     tr.apply_overrides(env_cfg, train_cfg, args.set)
+    if train_cfg.get("std_cap_schedule") is not None:
+        tr.check_std_cap_schedule(train_cfg["std_cap_schedule"])  # before minutes of building worlds
     env_cfg.seed += rank  # each rank its own worlds
 
     if resume_ckpt is not None and args.run_name is None:

@@ -91,12 +91,14 @@ def set_commands(env, values: np.ndarray) -> None:
 def load_policy(path: Path, env, train_cfg: dict, stochastic: bool = False):
     """The deterministic actor of a checkpoint (``stochastic``: sampling its action distribution, as training
     does), checked against the environment's observation sizes."""
-    from kleiyn_newton.training import Runner  # noqa: PLC0415
+    from kleiyn_newton.training import Runner, cap_action_std  # noqa: PLC0415
 
     data = read_checkpoint(path)
     check_compatible(data, env, path)
     runner = Runner(env, train_cfg, None, env.device, meta={})
     runner.alg.load(data, None, True)
+    # A run trained under a std cap samples, as at its last iteration, with that iteration's cap.
+    cap_action_std(runner.alg.get_policy(), runner.std_cap_schedule, int(data.get("iter", 0)))
     actor = runner.get_inference_policy(env.device)
     if stochastic:
         return runner, lambda obs: actor(obs, stochastic_output=True)

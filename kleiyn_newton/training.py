@@ -9,6 +9,7 @@ import copy
 import dataclasses
 import io
 import json
+import math
 import os
 import statistics
 import time
@@ -38,6 +39,10 @@ def default_train_cfg(task: str) -> dict:
         "run_name": task,
         "logger": "tensorboard",
         "check_for_nan": True,
+        # Ours, not rsl-rl's: [std_from, std_to, it_from, it_to] caps the actor's action std, linearly from std_from
+        # at iteration it_from to std_to at it_to (held outside), so that the policy's mean has to take over what
+        # the sampled noise did (see std_cap_at). None: no cap beyond distribution_cfg.std_range.
+        "std_cap_schedule": None,
         "algorithm": {
             "class_name": "PPO",
             "optimizer": "adam",
@@ -71,6 +76,39 @@ def default_train_cfg(task: str) -> dict:
             "obs_normalization": True,
         },
     }
+
+
+def std_cap_at(schedule, iteration: int) -> float:
+    """The action std's cap at a PPO iteration under ``std_cap_schedule`` [std_from, std_to, it_from, it_to]."""
+    std_from, std_to, it_from, it_to = check_std_cap_schedule(schedule)
+    if iteration <= it_from:
+        return std_from
+    if iteration >= it_to:
+        return std_to
+    return std_from + (std_to - std_from) * (iteration - it_from) / (it_to - it_from)
+
+
+def check_std_cap_schedule(schedule) -> tuple[float, float, int, int]:
+    text = "train.std_cap_schedule must be [std_from, std_to, it_from, it_to] with positive stds and it_from < it_to"
+    try:
+        std_from, std_to, it_from, it_to = schedule
+        std_from, std_to = float(std_from), float(std_to)
+    except (TypeError, ValueError) as exc:
+        raise UserError(f"{text}, got {schedule!r}") from exc
+    if not (std_from > 0 and std_to > 0 and isinstance(it_from, int) and isinstance(it_to, int) and it_from < it_to):
+        raise UserError(f"{text}, got {schedule!r}")
+    return std_from, std_to, it_from, it_to
+
+
+def cap_action_std(actor, schedule, iteration: int) -> None:
+    """Set the upper end of the actor's std clamp (rsl-rl's GaussianDistribution.std_range, scalar or log) to the
+    schedule's cap at ``iteration``; the clamp is applied at every distribution update, rollout and PPO update."""
+    if schedule is None:
+        return
+    dist = actor.distribution
+    cap = std_cap_at(schedule, iteration)
+    dist.std_range[1] = cap
+    dist.log_std_range[1] = math.log(cap)
 
 
 # -- configs as files -------------------------------------------------------------------------------------------
@@ -313,7 +351,11 @@ class Runner(OnPolicyRunner):
                  deadline: float | None = None):
         cfg = copy.deepcopy(train_cfg)
         cfg.pop("max_iterations", None)
+        self.std_cap_schedule = cfg.pop("std_cap_schedule", None)
+        if self.std_cap_schedule is not None:
+            check_std_cap_schedule(self.std_cap_schedule)
         super().__init__(env, cfg, log_dir=log_dir, device=device)
+        cap_action_std(self.alg.get_policy(), self.std_cap_schedule, self.current_learning_iteration)
         self.meta = meta
         self.verbose = verbose
         self.deadline = deadline  # time.time() after which learn() stops (TimeLimitReached) after logging
@@ -353,6 +395,7 @@ class Runner(OnPolicyRunner):
         if "env_state" in data and not self.env.load_state_dict(data["env_state"]):
             print(f"note: {path} was trained with another world count; curriculum levels start afresh", flush=True)
         self.current_learning_iteration = int(data.get("iter", 0)) + 1
+        cap_action_std(self.alg.get_policy(), self.std_cap_schedule, self.current_learning_iteration)
         return self.current_learning_iteration
 
     def _wrap_logger(self):
@@ -370,6 +413,8 @@ class Runner(OnPolicyRunner):
                     original(**kw)
             if logger.writer is not None:
                 print(summary, flush=True)
+            # After this iteration's update: the next rollout and update run under the next iteration's cap.
+            cap_action_std(runner.alg.get_policy(), runner.std_cap_schedule, kw["it"] + 1)
             if runner.deadline is not None and runner._past_deadline():
                 raise TimeLimitReached
 
@@ -392,7 +437,8 @@ class Runner(OnPolicyRunner):
         it, total = kw["it"], kw["total_it"]
         steps = self.cfg["num_steps_per_env"] * self.env.num_envs * lg.gpu_world_size
         fps = steps / max(kw["collect_time"] + kw["learn_time"], 1e-9)
-        parts = [f"it {it + 1:>5}/{total}", f"{fps:>9,.0f} steps/s"]
+        std = kw["action_std"].detach().mean().item()
+        parts = [f"it {it + 1:>5}/{total}", f"{fps:>9,.0f} steps/s", f"std {std:.3f}"]
         if len(lg.rewbuffer) > 0:
             parts.append(f"reward {statistics.mean(lg.rewbuffer):8.2f}")
             parts.append(f"ep {statistics.mean(lg.lenbuffer) * self.env.step_dt:5.1f} s")

@@ -29,14 +29,24 @@ def _scalar_tags(run_dir: Path) -> set[str]:
     return tags
 
 
+STD_CAP_SCHEDULE = [0.8, 0.3, 1, 3]  # std 0.8 up to iteration 1, then down to 0.3 at iteration 3
+
+
+def _std_cap_reference(iteration):
+    std_from, std_to, it_from, it_to = STD_CAP_SCHEDULE
+    return float(np.interp(iteration, [it_from, it_to], [std_from, std_to]))
+
+
 @pytest.fixture(scope="module", params=["climb", "walk"])
 def trained(request, tmp_path_factory):
     """A 2-iteration run of 8 worlds, then resumed for 2 more. Episodes time out after 0.4 s (20 steps, inside the
-    first iteration's 24), so the Episode/ means are logged whether or not an untrained policy happens to fall."""
+    first iteration's 24), so the Episode/ means are logged whether or not an untrained policy happens to fall. The
+    action std is capped on STD_CAP_SCHEDULE (below the initial std of 1, so the cap is the std)."""
     task = request.param
     logdir = tmp_path_factory.mktemp(f"runs_{task}")
     assert train.main(["--task", task, "--num-envs", "8", "--max-iterations", "2", "--device", "cpu",
-                       "--logdir", str(logdir), "--run-name", "r", "--set", "env.episode_length_s=0.4"]) == 0
+                       "--logdir", str(logdir), "--run-name", "r", "--set", "env.episode_length_s=0.4",
+                       f"train.std_cap_schedule={STD_CAP_SCHEDULE}"]) == 0
     run = logdir / task / "r"
     first = sorted(run.glob("model_*.pt"))
     assert train.main(["--resume", str(run), "--max-iterations", "2", "--device", "cpu"]) == 0
@@ -68,6 +78,22 @@ def test_resume_advances_the_iteration_count(trained):
     assert count(resumed) > count(original)
     # The environment's step counter went on from the first chunk's (curriculum schedule, penalty ramp).
     assert resumed["env_state"]["global_step"] > original["env_state"]["global_step"] > 0
+
+
+def test_the_action_std_follows_its_cap_schedule_across_the_resume(trained):
+    """train.std_cap_schedule: the std that rsl-rl logs at each iteration (its last PPO update's) is the schedule's
+    cap, a linear ramp (numpy's interp as the reference), in the first chunk and after the resume alike."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    _, run, _ = trained
+    logged = {}
+    for events in run.glob("events.out.tfevents.*"):
+        acc = EventAccumulator(str(events))
+        acc.Reload()
+        logged |= {e.step: e.value for e in acc.Scalars("Policy/mean_std")}
+    assert sorted(logged) == [0, 1, 2, 3]
+    for it, std in logged.items():
+        assert std == pytest.approx(_std_cap_reference(it), rel=1e-6), it
 
 
 def test_play_writes_metrics_plots_recording_and_a_matching_export(trained, tmp_path):
@@ -137,9 +163,11 @@ def test_play_writes_metrics_plots_recording_and_a_matching_export(trained, tmp_
     _, sampler = ev.load_policy(tr.find_checkpoint(run), env, train_cfg, stochastic=True)
     with torch.inference_mode():
         draws = np.stack([sampler(obs).numpy() for _ in range(400)])  # draws x worlds x actions
-    saved = torch.load(tr.find_checkpoint(run), weights_only=False)["actor_state_dict"]["distribution.std_param"]
-    lo, hi = train_cfg["actor"]["distribution_cfg"].get("std_range", (0.0, np.inf))
-    std = np.clip(saved.numpy(), lo, hi)
+    checkpoint = torch.load(tr.find_checkpoint(run), weights_only=False)
+    saved = checkpoint["actor_state_dict"]["distribution.std_param"]
+    lo, hi = train_cfg["actor"]["distribution_cfg"]["std_range"]
+    std = np.clip(saved.numpy(), lo, min(hi, _std_cap_reference(checkpoint["iter"])))  # the run's last cap
+    assert std.max() < 0.5  # the cap, not the parameter (1.0)
     dev = draws - expected[None]
     np.testing.assert_allclose(dev.mean(axis=0), 0.0, atol=4 * std.max() / np.sqrt(400))
     np.testing.assert_allclose(dev.std(axis=0), np.broadcast_to(std, dev.shape[1:]), rtol=0.15)
@@ -163,6 +191,7 @@ def test_bad_input_gets_one_line_errors(trained, tmp_path):
     _one_line_error(_cli("train.py", "--num-envs", "0"), "--num-envs")
     _one_line_error(_cli("train.py", "--num-envs", "-3"), "--num-envs")
     _one_line_error(_cli("train.py", "--time-limit", "0"), "--time-limit")
+    _one_line_error(_cli("train.py", "--set", "train.std_cap_schedule=[0.2,0.1,10,5]"), "std_cap_schedule")
     _one_line_error(_cli("play.py", "--checkpoint", str(tmp_path / "nope.pt")), "not found")
     broken = tmp_path / "broken" / "model_5.pt"
     broken.parent.mkdir()

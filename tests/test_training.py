@@ -68,6 +68,28 @@ def test_an_action_noise_floor_reaches_the_policy_and_older_runs_load_with_the_n
     assert back["algorithm"]["entropy_coef"] == 0.001
 
 
+def test_the_std_cap_is_a_linear_ramp_held_outside_and_bad_schedules_are_refused():
+    import numpy as np
+    import torch
+    from rsl_rl.models import MLPModel
+
+    schedule = (0.25, 0.05, 100, 300)
+    for it in (0, 99, 100, 101, 180, 299, 300, 301, 10_000):
+        assert tr.std_cap_at(schedule, it) == pytest.approx(np.interp(it, [100, 300], [0.25, 0.05]))
+    for bad in [(0.2, 0.1, 5, 5), (0.2, 0.1, 9, 5), (0.0, 0.1, 0, 5), (0.2, -1, 0, 5), (0.2, 0.1, 0), "fast",
+                (0.2, 0.1, 0.5, 5)]:
+        with pytest.raises(UserError, match="std_cap_schedule"):
+            tr.std_cap_at(bad, 3)
+    # On rsl-rl's Gaussian, scalar and log parameterisations: the cap is what samples are drawn with.
+    obs = {"policy": torch.zeros(2, 4)}
+    for std_type in ("scalar", "log"):
+        actor = MLPModel(obs, {"actor": ["policy"]}, "actor", 3, distribution_cfg={
+            "class_name": "GaussianDistribution", "init_std": 1.0, "std_type": std_type, "std_range": [1e-3, 1e6]})
+        tr.cap_action_std(actor, schedule, 200)
+        actor(obs, stochastic_output=True)
+        assert torch.allclose(actor.distribution.std, torch.full((2, 3), 0.15))
+
+
 def test_runs_saved_before_the_box_terrain_keys_resume_on_what_they_trained_on(tmp_path):
     """The climbing task now trains on per-world boxes (4 slabs, 1 m tiles); a run whose config predates those keys
     ran on the chimney's meshes (and a box run before the slab key on 12 slabs), and resumes so."""
