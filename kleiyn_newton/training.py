@@ -352,10 +352,7 @@ class Runner(OnPolicyRunner):
         cfg = copy.deepcopy(train_cfg)
         cfg.pop("max_iterations", None)
         self.std_cap_schedule = cfg.pop("std_cap_schedule", None)
-        if self.std_cap_schedule is not None:
-            check_std_cap_schedule(self.std_cap_schedule)
         super().__init__(env, cfg, log_dir=log_dir, device=device)
-        cap_action_std(self.alg.get_policy(), self.std_cap_schedule, self.current_learning_iteration)
         self.meta = meta
         self.verbose = verbose
         self.deadline = deadline  # time.time() after which learn() stops (TimeLimitReached) after logging
@@ -395,8 +392,12 @@ class Runner(OnPolicyRunner):
         if "env_state" in data and not self.env.load_state_dict(data["env_state"]):
             print(f"note: {path} was trained with another world count; curriculum levels start afresh", flush=True)
         self.current_learning_iteration = int(data.get("iter", 0)) + 1
-        cap_action_std(self.alg.get_policy(), self.std_cap_schedule, self.current_learning_iteration)
         return self.current_learning_iteration
+
+    def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False) -> None:
+        # The first iteration's cap (fresh or resumed); the logger sets each next one (_wrap_logger).
+        cap_action_std(self.alg.get_policy(), self.std_cap_schedule, self.current_learning_iteration)
+        super().learn(num_learning_iterations, init_at_random_ep_len)
 
     def _wrap_logger(self):
         logger = self.logger
