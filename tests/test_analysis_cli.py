@@ -121,3 +121,28 @@ def test_climbing_evaluation_writes_its_figures_table_and_target(runs, walk_run,
     assert "not reached" in climb.target_line([{**reached, "mean_climb_speed_mps": None}])  # none climbed
     with pytest.raises(UserError, match="not a climbing one"):
         climb.main(["--checkpoint", str(walk_run), "--num-envs", "1", "--device", "cpu", "--out", str(out)])
+
+
+def test_curves_read_a_forked_run_with_its_own_iterations_and_the_action_std(tmp_path):
+    """A run forked from another's checkpoint logs from its parent's iteration on: the title counts that span and
+    the summed collection + update time; the action std has its panel. The events are written by hand here."""
+    from torch.utils.tensorboard import SummaryWriter  # noqa: PLC0415
+
+    run = tmp_path / "forked"
+    writer = SummaryWriter(str(run))
+    for it in range(3775, 3780):
+        writer.add_scalar("Perf/collection_time", 6.0, it)
+        writer.add_scalar("Perf/learning_time", 1.5, it)
+        writer.add_scalar("Policy/mean_std", 0.2 - 0.01 * (it - 3775), it)
+    writer.close()
+    scalars = curves.read_scalars(run)
+    assert scalars["Policy/mean_std"][0].tolist() == list(range(3775, 3780))
+    assert scalars["Policy/mean_std"][1] == pytest.approx([0.2, 0.19, 0.18, 0.17, 0.16])
+    # 5 iterations of 6 + 1.5 s: 37.5 s = 0.6 min (one decimal)
+    assert curves.heading("forked", scalars, 20) == (
+        "forked: iterations 3775-3779 (5 logged), 0.6 min of training (collection + update; smoothed over 20 "
+        "iterations)")
+    assert curves.heading("forked", {"Policy/mean_std": scalars["Policy/mean_std"]}, 20) is None
+    assert "action std" in curves.PANELS["climb"] and "action std" in curves.PANELS["walk"]
+    assert curves.main([str(run), "--out", str(tmp_path / "c.png")]) == 0
+    assert (tmp_path / "c.png").stat().st_size > 10_000

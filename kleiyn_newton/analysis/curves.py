@@ -25,6 +25,7 @@ PANELS = {  # title -> scalar tags drawn in it
         "highest waist [m]": ["Episode/max_height"],
         "climbing speed [m/s]": ["Episode/climb_speed"],
         "episode length [s]": ["Episode/length_s"],
+        "action std": ["Policy/mean_std"],
     },
     "walk": {
         "mean reward": ["Train/mean_reward"],
@@ -33,6 +34,7 @@ PANELS = {  # title -> scalar tags drawn in it
         "distance walked [m]": ["Episode/distance"],
         "tracking reward": ["Episode_Reward/tracking_lin_vel", "Episode_Reward/tracking_ang_vel"],
         "episode length [s]": ["Episode/length_s"],
+        "action std": ["Policy/mean_std"],
     },
 }
 
@@ -90,12 +92,25 @@ def run_task(run_dir: Path) -> str:
     return task
 
 
+def heading(run_name: str, scalars: dict, window: int) -> str | None:
+    """The figure's title: the iterations this run directory trained (a run forked from another one's checkpoint
+    starts past 0) and their training time; None for a run that logged no timings."""
+    if "Perf/collection_time" not in scalars or "Perf/learning_time" not in scalars:
+        return None
+    steps, hours = training_hours(scalars)
+    return (f"{run_name}: iterations {steps[0]}-{steps[-1]} ({len(steps)} logged), {hours[-1] * 60:.1f} min of "
+            f"training (collection + update; smoothed over {window} iterations)")
+
+
 def plot(run_dir: Path, out: Path, task: str | None = None, window: int = 20) -> Path:
     plt = pyplot()
     scalars = read_scalars(run_dir)
     task = task or run_task(run_dir)
     panels = PANELS[task]
-    fig, axes = plt.subplots(2, 3, figsize=(13, 6.5), sharex=True)
+    cols = (len(panels) + 1) // 2
+    fig, axes = plt.subplots(2, cols, figsize=(4.3 * cols, 6.5), sharex=True)
+    for ax in axes.flat[len(panels):]:
+        ax.set_visible(False)
     for ax, (title, tags) in zip(axes.flat, panels.items()):
         for tag in tags:
             if tag in scalars:
@@ -107,10 +122,12 @@ def plot(run_dir: Path, out: Path, task: str | None = None, window: int = 20) ->
             ax.legend(fontsize=7)
     for ax in axes[-1]:
         ax.set_xlabel("PPO iteration")
-    if "Perf/collection_time" in scalars and "Perf/learning_time" in scalars:
-        steps, hours = training_hours(scalars)
-        fig.suptitle(f"{run_dir.name}: {steps[-1] + 1} iterations, {hours[-1] * 60:.1f} min of training "
-                     f"(collection + update; smoothed over {window} iterations)", fontsize=11)
+    if len(panels) % 2:  # the panel above the hidden one carries the iteration axis
+        axes[0, -1].xaxis.set_tick_params(labelbottom=True)
+        axes[0, -1].set_xlabel("PPO iteration")
+    text = heading(run_dir.name, scalars, window)
+    if text:
+        fig.suptitle(text, fontsize=11)
     return save(fig, out, dpi=110)
 
 
