@@ -21,7 +21,8 @@ PANELS = {  # title -> scalar tags drawn in it
     "climb": {
         "mean reward": ["Train/mean_reward"],
         "episode outcome": ["Episode/success", "Episode/fell", "Episode/time_out"],
-        "curriculum: level, weight (gravity scale)": ["Curriculum/level", "Curriculum/weight"],
+        "curriculum level": ["Curriculum/level"],
+        "weight assist (gravity scale)": ["Curriculum/weight"],
         "highest waist [m]": ["Episode/max_height"],
         "climbing speed [m/s]": ["Episode/climb_speed"],
         "episode length [s]": ["Episode/length_s"],
