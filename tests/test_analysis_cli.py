@@ -144,5 +144,6 @@ def test_curves_read_a_forked_run_with_its_own_iterations_and_the_action_std(tmp
         "iterations)")
     assert curves.heading("forked", {"Policy/mean_std": scalars["Policy/mean_std"]}, 20) is None
     assert "action std" in curves.PANELS["climb"] and "action std" in curves.PANELS["walk"]
-    assert curves.main([str(run), "--out", str(tmp_path / "c.png")]) == 0
+    assert curves.main([str(run), "--out", str(tmp_path / "c.png")]) == 0  # climb: 8 panels
     assert (tmp_path / "c.png").stat().st_size > 10_000
+    assert curves.plot(run, tmp_path / "w.png", task="walk").stat().st_size > 10_000  # 7: one slot hidden
