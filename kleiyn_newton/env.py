@@ -640,6 +640,7 @@ class KleiynEnv(VecEnv):
         log["Curriculum/level"] = self._t_level.float().mean()
         if self._assist is not None:
             log["Curriculum/weight"] = self._t_weight_scale.mean()
+            log["Curriculum/full_weight_share"] = (self._t_weight_scale >= 1.0).float().mean()
         if self._ramp_term is not None:  # the factor applied at this step
             k = self._ramp_term
             log["Curriculum/penalty_scale"] = self._t_weights[k] / self._t_base_weights[k]

@@ -13,7 +13,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import train  # noqa: E402
-from kleiyn_newton.analysis import climb, curves, rsweep, waist, walk  # noqa: E402
+from kleiyn_newton.analysis import climb, curriculum, curves, rsweep, waist, walk  # noqa: E402
 from kleiyn_newton.cli import UserError  # noqa: E402
 
 
@@ -147,3 +147,30 @@ def test_curves_read_a_forked_run_with_its_own_iterations_and_the_action_std(tmp
     assert curves.main([str(run), "--out", str(tmp_path / "c.png")]) == 0  # climb: 8 panels
     assert (tmp_path / "c.png").stat().st_size > 10_000
     assert curves.plot(run, tmp_path / "w.png", task="walk").stat().st_size > 10_000  # 7: one slot hidden
+
+
+def test_curriculum_summary_counts_the_worlds_per_level_and_their_weight(runs, tmp_path, capsys):
+    """Six worlds on levels 0, 0, 0, 2, 2, 5 with gravity scales written by hand: per level the count, the mean,
+    range and the share at full weight, as computed here by hand; a run without the assist has counts only."""
+    import torch  # noqa: PLC0415
+
+    run = tmp_path / "climb_run"
+    run.mkdir()
+    state = {"global_step": 100, "level": torch.tensor([0, 2, 0, 5, 2, 0], dtype=torch.int32),
+             "weight_scale": torch.tensor([1.0, 0.6, 0.8, 0.35, 1.0, 1.0])}
+    torch.save({"actor_state_dict": {}, "iter": 42, "env_state": state}, run / "model_42.pt")
+    assert curriculum.main([str(run), "--json", str(tmp_path / "c.json")]) == 0
+    rows = json.loads((tmp_path / "c.json").read_text())["levels"]
+    assert [(r["level"], r["worlds"]) for r in rows] == [(0, 3), (2, 2), (5, 1)]
+    assert [r["weight_mean"] for r in rows] == pytest.approx([2.8 / 3, 0.8, 0.35])
+    assert [r["weight_min"] for r in rows] == pytest.approx([0.8, 0.6, 0.35])
+    assert [r["weight_max"] for r in rows] == pytest.approx([1.0, 1.0, 0.35])
+    assert [r["full_weight_share"] for r in rows] == pytest.approx([2 / 3, 0.5, 0.0])
+    out = capsys.readouterr().out
+    assert "(iteration 42): 6 worlds, mean level 1.50, mean weight 0.792, at full weight 0.50" in out
+    assert "| 0 | 3 | 0.933 | 0.80 | 1.00 | 0.67 |" in out
+    assert curriculum.main([str(runs / "waist")]) == 0  # a real run's checkpoint, no weight assist: counts only
+    assert "| 0 | 4 |" in capsys.readouterr().out
+    torch.save({"actor_state_dict": {}}, run / "model_43.pt")
+    with pytest.raises(UserError, match="no environment state"):
+        curriculum.main([str(run)])

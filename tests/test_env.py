@@ -818,6 +818,7 @@ def test_weight_assist_lightens_the_robot_in_the_physics(small_climb_terrain):
     np.testing.assert_allclose(np.abs(force[:, :, 2].sum(1)), mass.sum(1) * 9.81 * scales, rtol=0.02)
     np.testing.assert_allclose(obs["critic"][:, CRITIC_LAYOUT["link_mass"]].numpy(), mass * scales[:, None], rtol=1e-5)
     assert float(env._log()["Curriculum/weight"]) == pytest.approx(scales.mean())
+    assert float(env._log()["Curriculum/full_weight_share"]) == pytest.approx(0.25)  # one world of four at 1.0
     np.testing.assert_allclose(env.state_dict()["weight_scale"].numpy(), scales, rtol=1e-6)
     # The step's own update at a reset (what the graph runs): world 0 succeeded, world 3 fell; both reach MuJoCo.
     b = env.buf

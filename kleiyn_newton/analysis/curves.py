@@ -22,7 +22,7 @@ PANELS = {  # title -> scalar tags drawn in it
         "mean reward": ["Train/mean_reward"],
         "episode outcome": ["Episode/success", "Episode/fell", "Episode/time_out"],
         "curriculum level": ["Curriculum/level"],
-        "weight assist (gravity scale)": ["Curriculum/weight"],
+        "weight assist (gravity scale)": ["Curriculum/weight", "Curriculum/full_weight_share"],
         "highest waist [m]": ["Episode/max_height"],
         "climbing speed [m/s]": ["Episode/climb_speed"],
         "episode length [s]": ["Episode/length_s"],
