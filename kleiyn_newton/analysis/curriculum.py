@@ -71,8 +71,10 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     ckpt, iteration, level, weight = read_env_state(Path(args.checkpoint))
     rows = level_table(level, weight)
-    print(f"{ckpt} (iteration {iteration}): {len(level)} worlds, mean level {level.mean():.2f}"
-          + ("" if weight is None else f", mean weight {weight.mean():.3f}, at full weight {(weight >= 1.0).mean():.2f}"))
+    summary = f"{ckpt} (iteration {iteration}): {len(level)} worlds, mean level {level.mean():.2f}"
+    if weight is not None:
+        summary += f", mean weight {weight.mean():.3f}, at full weight {(weight >= 1.0).mean():.2f}"
+    print(summary)
     print(format_table(rows))
     if args.json:
         Path(args.json).write_text(json.dumps({"checkpoint": str(ckpt), "iteration": iteration, "levels": rows},
