@@ -409,8 +409,9 @@ class KleiynEnv(VecEnv):
         """Next gravity scale of the worlds in ``buf.reset`` (before their reset clears the episode's outcome)."""
         a, b = self._assist, self.buf
         wp.launch(ka.update_weight, dim=self.num_envs, inputs=[
-            b.reset, b.invalid, b.success, b.fell, b.max_height, b.spawn_height, a.climb_gain, a.stall_gain, a.step,
-            a.lightest, self.cfg.gravity, self.weight_scale, self.world.model.gravity])
+            b.reset, b.invalid, b.success, b.fell, b.max_height, b.spawn_height, b.braced, int(a.count_braced),
+            a.climb_gain, a.stall_gain, a.step, a.lightest, self.cfg.gravity, self.weight_scale,
+            self.world.model.gravity])
         self._publish_weight()
 
     def _publish_weight(self):

@@ -3,8 +3,8 @@ itself on three feet while the fourth swings learns the swing lighter, and carri
 
 Every world carries ``scale`` times its gravity. At a world's reset its scale grows by ``step`` after an episode that
 climbed (a success, or the waist ``climb_gain`` metres above its start) and shrinks by ``step`` after one that fell
-or stalled (under ``stall_gain`` metres); it stays within [lightest, 1]. legged_gym's promotion at reset, applied
-to the weight instead of the terrain.
+or stalled (under ``stall_gain`` metres); it stays within [lightest, 1]. Episodes started braced on the walls move it
+only with ``count_braced``. legged_gym's promotion at reset, applied to the weight instead of the terrain.
 """
 
 from __future__ import annotations
@@ -20,6 +20,8 @@ def update_weight(
     fell: wp.array[int],
     max_height: wp.array[float],
     spawn_height: wp.array[float],
+    braced: wp.array[int],
+    count_braced: int,
     climb_gain: float,
     stall_gain: float,
     step: float,
@@ -31,6 +33,8 @@ def update_weight(
     """Next gravity scale of every world in ``reset``, written into the model's per-world gravity."""
     w = wp.tid()
     if not reset[w] or invalid[w] != 0:  # an exploded episode says nothing of the policy
+        return
+    if braced[w] != 0 and count_braced == 0:
         return
     s = scale[w]
     gain = max_height[w] - spawn_height[w]

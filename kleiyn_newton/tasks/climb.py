@@ -33,7 +33,9 @@ class WeightAssistConfig:
     """A curriculum on the robot's weight (not in the paper; off by default; kernels/assist.py): every world starts at
     ``start`` of gravity, one ``step`` heavier after an episode that climbed ``climb_gain`` [m] above its start (or
     succeeded), one lighter after one that fell or stayed within ``stall_gain`` [m] of it, within [lightest, 1].
-    Evaluations (play.py) run without it, at ``gravity``."""
+    Evaluations (play.py) run without it, at ``gravity``. ``count_braced``: whether episodes that started braced on
+    the walls move the weight too; False leaves it to the floor starts, which evaluations use (a world's braced
+    episodes then carry the weight its floor episodes earned)."""
 
     enabled: bool = False
     start: float = 0.5
@@ -41,6 +43,7 @@ class WeightAssistConfig:
     step: float = 0.05
     climb_gain: float = 1.0
     stall_gain: float = 0.3
+    count_braced: bool = True
 
 
 @dataclass
