@@ -785,27 +785,31 @@ def test_weight_assist_rule_by_hand():
     peak = spawn + [1.2, 0.1, 1.5, 0.1, 0.6, 2.0, 3.0, 0.0, 0.0]
     reset = [True] * 8 + [False]
     c = lambda v, dtype=float: wp.array(np.asarray(v), dtype=dtype, device="cpu")  # noqa: E731
-    s, g = c(scale), c(np.zeros((9, 3)), wp.vec3)
-    braced = [0, 1, 0, 1, 0, 0, 0, 0, 0]  # counted by default (count_braced)
-    wp.launch(ka.update_weight, dim=9, device="cpu", inputs=[
-        c(reset, wp.bool), c(invalid, int), c(success, int), c(fell, int), c(peak), c(spawn), c(braced, int),
-        int(a.count_braced), a.climb_gain, a.stall_gain, a.step, a.lightest, 9.81, s, g])
-    want = [weight_rule(scale[w], success[w], fell[w], invalid[w], peak[w] - spawn[w], a, braced[w]) if reset[w]
-            else scale[w] for w in range(9)]
-    np.testing.assert_allclose(s.numpy(), want, rtol=1e-6)
+    braced = [0, 1, 0, 1, 0, 0, 0, 0, 0]  # a success and a stall that started braced
+
+    def update(a):
+        """The kernel's next scales and gravities, and the reference's scales."""
+        s, g = c(scale), c(np.zeros((9, 3)), wp.vec3)
+        wp.launch(ka.update_weight, dim=9, device="cpu", inputs=[
+            c(reset, wp.bool), c(invalid, int), c(success, int), c(fell, int), c(peak), c(spawn), c(braced, int),
+            int(a.count_braced), a.climb_gain, a.stall_gain, a.step, a.lightest, 9.81, s, g])
+        want = [weight_rule(scale[w], success[w], fell[w], invalid[w], peak[w] - spawn[w], a, braced[w]) if reset[w]
+                else scale[w] for w in range(9)]
+        return s.numpy(), g.numpy(), want
+
+    s, g, want = update(a)  # braced episodes counted (the default)
+    np.testing.assert_allclose(s, want, rtol=1e-6)
     np.testing.assert_allclose(want[:5], [0.6, 0.6, 0.6, 0.4, 0.5])  # the rule as the config's comment states it
     moved = [w for w in range(9) if reset[w] and not invalid[w]]
-    np.testing.assert_allclose(g.numpy()[moved], [[0.0, 0.0, -9.81 * want[w]] for w in moved], rtol=1e-6)
-    np.testing.assert_array_equal(g.numpy()[[5, 8]], 0.0)  # untouched
+    np.testing.assert_allclose(g[moved], [[0.0, 0.0, -9.81 * want[w]] for w in moved], rtol=1e-6)
+    np.testing.assert_array_equal(g[[5, 8]], 0.0)  # untouched
 
-    # count_braced=False: the braced episodes (a success and a stall) leave their worlds' weight alone
+    # count_braced=False: the braced episodes leave their worlds' weight alone
     a.count_braced = False
-    s, g = c(scale), c(np.zeros((9, 3)), wp.vec3)
-    wp.launch(ka.update_weight, dim=9, device="cpu", inputs=[
-        c(reset, wp.bool), c(invalid, int), c(success, int), c(fell, int), c(peak), c(spawn), c(braced, int),
-        int(a.count_braced), a.climb_gain, a.stall_gain, a.step, a.lightest, 9.81, s, g])
-    np.testing.assert_allclose(s.numpy()[:5], [0.6, 0.5, 0.6, 0.5, 0.5], rtol=1e-6)
-    np.testing.assert_array_equal(g.numpy()[[1, 3]], 0.0)  # not written either
+    s, g, want = update(a)
+    np.testing.assert_allclose(s, want, rtol=1e-6)
+    np.testing.assert_allclose(s[:5], [0.6, 0.5, 0.6, 0.5, 0.5], rtol=1e-6)
+    np.testing.assert_array_equal(g[[1, 3]], 0.0)  # not written either
 
 
 def test_weight_assist_lightens_the_robot_in_the_physics(small_climb_terrain):
