@@ -269,18 +269,24 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 def find_checkpoint(path: str | Path) -> Path:
     """A checkpoint file, or the latest ``model_<iteration>.pt`` of a run directory."""
+    return list_checkpoints(path)[-1]
+
+
+def list_checkpoints(path: str | Path) -> list[Path]:
+    """A run directory's ``model_<iteration>.pt`` files in the order of their iterations, or a checkpoint file alone."""
     path = Path(path)
     if path.is_dir():
-        found = sorted(path.glob("model_*.pt"), key=lambda p: _iteration(p))
+        found = sorted(path.glob("model_*.pt"), key=checkpoint_iteration)
         if not found:
             raise UserError(f"no checkpoint (model_*.pt) in {path}")
-        return found[-1]
+        return found
     if not path.is_file():
         raise UserError(f"checkpoint not found: {path}")
-    return path
+    return [path]
 
 
-def _iteration(path: Path) -> int:
+def checkpoint_iteration(path: Path) -> int:
+    """The iteration in a checkpoint's name (model_<iteration>.pt), -1 for another name."""
     try:
         return int(path.stem.split("_")[-1])
     except ValueError:

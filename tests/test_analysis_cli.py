@@ -13,7 +13,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import train  # noqa: E402
-from kleiyn_newton.analysis import climb, curriculum, curves, rsweep, waist, walk  # noqa: E402
+from kleiyn_newton.analysis import checkpoints, climb, curriculum, curves, rsweep, waist, walk  # noqa: E402
 from kleiyn_newton.cli import UserError  # noqa: E402
 
 
@@ -81,11 +81,11 @@ def test_walking_analysis_writes_its_figures_and_table(runs, walk_run, tmp_path,
                    "--out", str(out)])
 
 
-@pytest.mark.parametrize("command", [climb, waist, walk, rsweep])
+@pytest.mark.parametrize("command", [climb, waist, walk, rsweep, checkpoints])
 def test_evaluations_refuse_empty_conditions(command):
     """No episodes or no seconds per episode: refused before anything is built."""
     required = {climb: ["--checkpoint", "x"], waist: ["--waist", "x", "--no-waist", "y"], walk: ["--checkpoint", "x"],
-                rsweep: ["--run", "a=x"]}[command]
+                rsweep: ["--run", "a=x"], checkpoints: ["x"]}[command]
     for bad in (["--num-envs", "0"], ["--duration", "0"]):
         with pytest.raises(UserError, match="must be positive"):
             command.main(required + bad)
@@ -174,3 +174,26 @@ def test_curriculum_summary_counts_the_worlds_per_level_and_their_weight(runs, t
     torch.save({"actor_state_dict": {}}, run / "model_43.pt")
     with pytest.raises(UserError, match="no environment state"):
         curriculum.main([str(run)])
+
+
+def test_checkpoint_series_spaces_its_picks_and_writes_figure_and_table(runs, walk_run, tmp_path, capsys):
+    """The picks by hand: from iteration 0, each next at least 120 later (150, 300), and the last (320) always;
+    within [60, 260]: 100, then 250 (150 and 200 are under 120 after 100)."""
+    its = [0, 50, 100, 150, 200, 250, 300, 320]
+    assert checkpoints.spaced(its, 120) == [0, 3, 6, 7]
+    assert checkpoints.spaced(its, 120, first=60, last=260) == [2, 5]
+    assert checkpoints.spaced(its, 1000) == [0, 7] and checkpoints.spaced(its, 10, first=400) == []
+    out = tmp_path / "docs"
+    saved = sorted(int(p.stem.split("_")[1]) for p in (runs / "waist").glob("model_*.pt"))
+    assert checkpoints.main([str(runs / "waist"), str(runs / "no_waist" / f"model_{saved[-1]}.pt"), "--every", "1",
+                             "--duration", "0.2", "--num-envs", "2", "--device", "cpu", "--out", str(out),
+                             "--name", "series"]) == 0
+    assert (out / "series.png").stat().st_size > 10_000
+    rows = json.loads((out / "series.json").read_text())["rows"]
+    assert [(r["run"], r["iteration"]) for r in rows] == [("waist", i) for i in saved] + [("no_waist", saved[-1])]
+    assert all(r["episodes"] == 2 and 0 <= r["falls"] <= 2 for r in rows)
+    assert f"| no_waist | {saved[-1]} |" in capsys.readouterr().out
+    with pytest.raises(UserError, match="not a climbing one"):
+        checkpoints.main([str(walk_run), "--num-envs", "1", "--duration", "0.1", "--device", "cpu", "--out", str(out)])
+    with pytest.raises(UserError, match="no checkpoint between"):
+        checkpoints.main([str(runs / "waist"), "--first", "1000000", "--device", "cpu", "--out", str(out)])
