@@ -27,7 +27,9 @@ import time
 from pathlib import Path
 
 from kleiyn_newton import terrain as T
-from kleiyn_newton.cli import ArgumentParser, UserError, check_within, load_stack, run_main
+from kleiyn_newton.cli import (
+    ArgumentParser, UserError, check_braced_share, check_env_overrides, check_within, load_stack, run_main,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -84,8 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     check_within("--radius", args.radius, T.EVAL_RADIUS_RANGE, "the chimney terrain")
     check_within("--roughness", args.roughness, T.EVAL_ROUGHNESS_RANGE, "the chimney terrain")
     check_within("--step-height", args.step_height, T.EVAL_STEP_RANGE, "the stairs terrain")
-    if not 0.0 <= args.braced_starts <= 1.0:
-        raise UserError(f"--braced-starts {args.braced_starts} must be a share within 0 and 1")
+    check_braced_share(args.braced_starts)
     if any(item.split("=")[0] == "env.braced_start_share" for item in args.set):
         raise UserError("play.py takes the share of braced starts as --braced-starts SHARE, not --set")
     device = load_stack(args.device)
@@ -107,8 +108,7 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError("--ground is the walking evaluation's; a climbing policy is evaluated in chimneys")
     if args.no_waist is not None:
         train_env.waist = not args.no_waist
-    if any(not item.startswith("env.") for item in args.set):
-        raise UserError("play.py --set takes env.<field>=VALUE items (the policy's train.* settings are fixed)")
+    check_env_overrides(args.set)
     tr.apply_overrides(train_env, train_cfg, args.set)
     out = Path(args.out) if args.out else ckpt.parent / "play" / time.strftime("%Y-%m-%d_%H-%M-%S")
     if out.exists() and any(out.iterdir()):

@@ -29,6 +29,18 @@ def check_within(option: str, values, bounds: tuple[float, float], what: str) ->
             raise UserError(f"{option} {v} m is outside what {what} supports ({lo:g} to {hi:g} m)")
 
 
+def check_braced_share(share: float) -> None:
+    """--braced-starts SHARE of the evaluations: a share of the episodes."""
+    if not 0.0 <= share <= 1.0:
+        raise UserError(f"--braced-starts {share} must be a share within 0 and 1")
+
+
+def check_env_overrides(items: list[str]) -> None:
+    """An evaluation's --set: env.<field>=VALUE only, since the policy's training settings are its own."""
+    if any(not item.startswith("env.") for item in items):
+        raise UserError("--set takes env.<field>=VALUE items (the policy's train.* settings are fixed)")
+
+
 def add_evaluation_args(p: argparse.ArgumentParser, duration: float, duration_help: str | None = None) -> None:
     """The options every analysis command that evaluates policies shares: episode length, episodes per condition,
     device, seed and output directory (check them with ``check_evaluation_args``)."""

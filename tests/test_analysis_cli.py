@@ -197,3 +197,7 @@ def test_checkpoint_series_spaces_its_picks_and_writes_figure_and_table(runs, wa
         checkpoints.main([str(walk_run), "--num-envs", "1", "--duration", "0.1", "--device", "cpu", "--out", str(out)])
     with pytest.raises(UserError, match="no checkpoint between"):
         checkpoints.main([str(runs / "waist"), "--first", "1000000", "--device", "cpu", "--out", str(out)])
+    for bad, message in ((["--braced-starts", "1.5"], "share"), (["--set", "train.x=1"], "env.<field>"),
+                         (["--every", "0"], "positive")):
+        with pytest.raises(UserError, match=message):
+            checkpoints.main([str(runs / "waist"), *bad])

@@ -23,7 +23,8 @@ import numpy as np
 
 from kleiyn_newton import terrain as T
 from kleiyn_newton.cli import (
-    ArgumentParser, UserError, add_evaluation_args, check_evaluation_args, check_within, load_stack, run_main,
+    ArgumentParser, UserError, add_evaluation_args, check_braced_share, check_env_overrides, check_evaluation_args,
+    check_within, load_stack, run_main,
 )
 from kleiyn_newton.plotting import pyplot, save
 
@@ -134,10 +135,8 @@ def main(argv: list[str] | None = None) -> int:
     check_evaluation_args(args)
     if args.every < 1:
         raise UserError(f"--every must be a positive number of iterations, got {args.every}")
-    if not 0.0 <= args.braced_starts <= 1.0:
-        raise UserError(f"--braced-starts {args.braced_starts} must be a share within 0 and 1")
-    if any(not item.startswith("env.") for item in args.set):
-        raise UserError("--set takes env.<field>=VALUE items (the policies' train.* settings are fixed)")
+    check_braced_share(args.braced_starts)
+    check_env_overrides(args.set)
     check_within("--wall-width", args.wall_width, T.EVAL_WIDTH_RANGE, "the chimney terrain")
     check_within("--radius", args.radius, T.EVAL_RADIUS_RANGE, "the chimney terrain")
     check_within("--roughness", args.roughness, T.EVAL_ROUGHNESS_RANGE, "the chimney terrain")
