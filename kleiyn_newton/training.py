@@ -267,6 +267,15 @@ def atomic_write_text(path: Path, text: str) -> None:
 # -- checkpoints ----------------------------------------------------------------------------------------------------
 
 
+def load_task_config(ckpt: Path, task: str) -> tuple[EnvConfig, dict]:
+    """load_config of the checkpoint's run, refused unless that run trained ``task`` (an analysis of one task)."""
+    train_env, train_cfg = load_config(ckpt.parent)
+    if train_env.task != task:
+        noun = {"climb": "climbing", "walk": "walking"}[task]
+        raise UserError(f"{ckpt} is a {train_env.task!r} policy, not a {noun} one")
+    return train_env, train_cfg
+
+
 def find_checkpoint(path: str | Path) -> Path:
     """A checkpoint file, or the latest ``model_<iteration>.pt`` of a run directory."""
     return list_checkpoints(path)[-1]

@@ -18,6 +18,7 @@ import contextlib
 import io
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -27,6 +28,9 @@ from kleiyn_newton.cli import (
     check_within, load_stack, run_main,
 )
 from kleiyn_newton.plotting import pyplot, save
+
+if TYPE_CHECKING:
+    from kleiyn_newton.tasks import EnvConfig
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -65,27 +69,28 @@ def spaced(iterations: list[int], every: int, first: int | None = None, last: in
     return picks
 
 
-def pick_checkpoints(run: str, args) -> list[Path]:
+def pick_checkpoints(run: str, args) -> list[tuple[Path, EnvConfig, dict]]:
+    """The run's picks, each with its run's configuration (--set applied), every file read: a damaged checkpoint or
+    a walking run fails here, before the first of many evaluations."""
     from kleiyn_newton import training as tr  # noqa: PLC0415
 
     found = tr.list_checkpoints(run)
-    picks = [found[i] for i in spaced([tr.checkpoint_iteration(p) for p in found], args.every, args.first, args.last)]
+    picks = []
+    for i in spaced([tr.checkpoint_iteration(p) for p in found], args.every, args.first, args.last):
+        tr.read_checkpoint(found[i])
+        train_env, train_cfg = tr.load_task_config(found[i], "climb")
+        tr.apply_overrides(train_env, train_cfg, args.set)
+        picks.append((found[i], train_env, train_cfg))
     if not picks:
         print(f"{run}: no checkpoint between iterations {args.first} and {args.last}, skipped", flush=True)
     return picks
 
 
-def evaluate(ckpt: Path, args, device: str) -> dict:
-    """One checkpoint on the chimney, under its run's configuration and --set: climb_metrics of its episodes."""
+def evaluate(ckpt: Path, train_env: EnvConfig, train_cfg: dict, args, device: str) -> dict:
+    """One checkpoint on the chimney under its (overridden) run configuration: climb_metrics of its episodes."""
     from kleiyn_newton import evaluation as ev  # noqa: PLC0415
-    from kleiyn_newton import training as tr  # noqa: PLC0415
     from kleiyn_newton.env import CACHE_DIR  # noqa: PLC0415
 
-    tr.read_checkpoint(ckpt)  # a damaged file fails here, before any world is built
-    train_env, train_cfg = tr.load_config(ckpt.parent)
-    if train_env.task != "climb":
-        raise UserError(f"{ckpt} is a {train_env.task!r} policy, not a climbing one")
-    tr.apply_overrides(train_env, train_cfg, args.set)
     with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints both networks at every load
         env, _, trace = ev.climb_condition(
             ckpt, train_env, train_cfg, args.wall_width, [args.vz], num_envs=args.num_envs, duration=args.duration,
@@ -142,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     check_within("--roughness", args.roughness, T.EVAL_ROUGHNESS_RANGE, "the chimney terrain")
     from kleiyn_newton import training as tr  # noqa: PLC0415
 
-    series = [pick_checkpoints(run, args) for run in args.runs]  # every path checked before the first world is built
+    series = [pick_checkpoints(run, args) for run in args.runs]
     if not any(series):
         raise UserError(f"no checkpoint between iterations {args.first} and {args.last} in any RUN")
     device = load_stack(args.device)
@@ -150,10 +155,10 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     total = sum(len(s) for s in series)
-    for ckpt in (c for s in series for c in s):
+    for ckpt, train_env, train_cfg in (pick for s in series for pick in s):
         print(f"[{len(rows) + 1}/{total}] {ckpt}", flush=True)
         rows.append({"run": run_label(ckpt), "checkpoint": str(ckpt), "iteration": tr.checkpoint_iteration(ckpt),
-                     **evaluate(ckpt, args, device)})
+                     **evaluate(ckpt, train_env, train_cfg, args, device)})
         r = rows[-1]
         print(f"  highest waist {r['max_height_m']:.2f} m, success {r['success_rate']:.2f}, "
               f"falls {r['falls']}/{r['episodes']}", flush=True)

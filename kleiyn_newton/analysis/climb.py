@@ -22,7 +22,7 @@ import numpy as np
 
 from kleiyn_newton import terrain as T
 from kleiyn_newton.cli import (
-    ArgumentParser, UserError, add_evaluation_args, check_evaluation_args, check_within, load_stack, run_main,
+    ArgumentParser, add_evaluation_args, check_evaluation_args, check_within, load_stack, run_main,
 )
 from kleiyn_newton.plotting import pyplot, save
 
@@ -64,9 +64,7 @@ def evaluate(ckpt: Path, args, device: str) -> tuple[list[dict], dict]:
     from kleiyn_newton import training as tr  # noqa: PLC0415
     from kleiyn_newton.env import CACHE_DIR  # noqa: PLC0415
 
-    train_env, train_cfg = tr.load_config(ckpt.parent)
-    if train_env.task != "climb":
-        raise UserError(f"--checkpoint {ckpt} is a {train_env.task!r} policy, not a climbing one")
+    train_env, train_cfg = tr.load_task_config(ckpt, "climb")
     roughness = args.roughness if args.roughness is not None else [0.0, T.eval_cells()[0].roughness]
     rows, traces = [], {}
     for rough in roughness:
