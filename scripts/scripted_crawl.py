@@ -72,8 +72,9 @@ def foot_targets(t: float, args, legs: tuple[str, ...]) -> dict[str, tuple[float
     for j, leg in enumerate(args.order):
         if args.gait == "phased":  # legs already swung wait at the top, those still to swing at the bottom
             aim[leg] = (args.press, args.drop_low if j > k else args.drop_high)
-        else:  # pushes since the leg's last swing, this segment's in progress
-            pushed = (k - j - 1) % n + smoothstep(s / args.push)
+        else:  # pushes since the leg's last swing, this segment's in progress (none once it has just swung)
+            just_swung = j == k and s >= args.push + args.swing
+            pushed = 0.0 if just_swung else (k - j - 1) % n + smoothstep(s / args.push)
             aim[leg] = (args.press, args.drop_high + stroke * pushed / n)
     u = (s - (args.push if args.gait == "interleaved" else 0.0)) / args.swing
     if 0.0 <= u < 1.0:
