@@ -3,12 +3,12 @@ for the climbing task that needs no policy.
 
 Every world starts braced on its walls (``env.braced_start_share=1``) and the policy is replaced by an open-loop
 crawl through the env's own action pipeline (action scale, joint and torque limits, the motors' speed envelope,
-randomised friction): each cycle first *pushes*, all four feet pressing ``--press`` past their walls while their
-targets move from ``--drop-high`` to ``--drop-low`` below the hips (feet held by friction, so the body rises by the
-difference), then *swings* the legs one at a time (``--order``): the foot pulls ``--clearance`` off its wall, moves
-back up to ``--drop-high`` and presses again, while the other three keep pressing (the stance of
-``scripts/braced_hold.py --lift``, held here only ``--swing`` seconds). Prints, per world, the start and highest
-waist height before its first fall, the time of that fall, and the mean climbing speed.
+randomised friction, pushes and the external wrench unless ``--calm``): each cycle first *pushes*, all four feet
+pressing ``--press`` past their walls while their targets move from ``--drop-high`` to ``--drop-low`` below the hips
+(feet held by friction, so the body rises by the difference), then *swings* the legs one at a time (``--order``):
+the foot pulls ``--clearance`` off its wall, moves back up to ``--drop-high`` and presses again, while the other
+three keep pressing (the stance of ``scripts/braced_hold.py --lift``, held here only ``--swing`` seconds). Prints, per world, the start and highest
+waist height before its first episode ends (a fall, or 3 m), when it ended, and the mean climbing speed.
 
 ``--gait interleaved`` pushes a quarter stroke before each swing instead, ``--partner-press`` makes the foot left
 alone on a wall press harder while its neighbour swings, and ``--level`` closes a loop on the body's tilt.
