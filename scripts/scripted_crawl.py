@@ -7,8 +7,9 @@ randomised friction, pushes and the external wrench unless ``--calm``): each cyc
 pressing ``--press`` past their walls while their targets move from ``--drop-high`` to ``--drop-low`` below the hips
 (feet held by friction, so the body rises by the difference), then *swings* the legs one at a time (``--order``):
 the foot pulls ``--clearance`` off its wall, moves back up to ``--drop-high`` and presses again, while the other
-three keep pressing (the stance of ``scripts/braced_hold.py --lift``, held here only ``--swing`` seconds). Prints, per world, the start and highest
-waist height before its first episode ends (a fall, or 3 m), when it ended, and the mean climbing speed.
+three keep pressing (the stance of ``scripts/braced_hold.py --lift``, held here only ``--swing`` seconds). Prints,
+per world, the start and highest waist height before its first episode ends (a fall, or 3 m), when it ended, and
+the mean climbing speed.
 
 ``--gait interleaved`` pushes a quarter stroke before each swing instead, ``--partner-press`` makes the foot left
 alone on a wall press harder while its neighbour swings, and ``--level`` closes a loop on the body's tilt.
