@@ -201,3 +201,29 @@ def test_checkpoint_series_spaces_its_picks_and_writes_figure_and_table(runs, wa
                          (["--every", "0"], "positive")):
         with pytest.raises(UserError, match=message):
             checkpoints.main([str(runs / "waist"), *bad])
+
+
+def test_curves_table_means_the_first_and_last_window_within_the_bounds(tmp_path, capsys):
+    """--table's start -> end means against hand-computed ones on hand-written events: values 0, 1, ..., 29 at
+    iterations 100-129; within 105-124 and a window of 3 the first mean is (5 + 6 + 7) / 3 = 6, the last
+    (22 + 23 + 24) / 3 = 23."""
+    from torch.utils.tensorboard import SummaryWriter  # noqa: PLC0415
+
+    run = tmp_path / "run"
+    writer = SummaryWriter(str(run))
+    for i in range(30):
+        writer.add_scalar("Curriculum/weight", float(i), 100 + i)
+    writer.close()
+    scalars = curves.read_scalars(run)
+    rows = curves.start_end_means(scalars, ["Curriculum/weight", "Episode/fell"], first=105, last=124, window=3)
+    assert len(rows) == 1  # Episode/fell was never logged
+    tag, start, end, lo, hi = rows[0]
+    assert (tag, lo, hi) == ("Curriculum/weight", 105, 124)
+    assert start == pytest.approx(6.0) and end == pytest.approx(23.0)
+    (_, start_all, end_all, lo_all, hi_all), = curves.start_end_means(scalars, ["Curriculum/weight"], window=30)
+    assert start_all == end_all == pytest.approx(14.5) and (lo_all, hi_all) == (100, 129)  # open bounds: every point
+    assert curves.main([str(run), "--out", str(tmp_path / "c.png"), "--table", "--window", "3", "--first", "105",
+                        "--last", "124"]) == 0
+    assert "| Curriculum/weight | 6.000 | 23.000 | 105-124 |" in capsys.readouterr().out
+    with pytest.raises(UserError, match="--window"):
+        curves.main([str(run), "--out", str(tmp_path / "c.png"), "--table", "--window", "0"])

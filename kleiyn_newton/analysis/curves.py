@@ -2,6 +2,9 @@
 iteration (and, on a second axis, the wall-clock training time summed over resumed chunks).
 
     python -m kleiyn_newton.analysis.curves logs/climb/RUN [--out docs/training_climb.png]
+
+With --table it also prints (Markdown) each plotted tag's mean over the first and the last --window logged
+iterations between --first and --last: the "start -> end" rows of docs/training.md's tables.
 """
 
 from __future__ import annotations
@@ -78,6 +81,23 @@ def smooth(values: np.ndarray, window: int) -> np.ndarray:
     return np.convolve(padded, kernel, mode="valid")
 
 
+def start_end_means(scalars: dict, tags: list[str], first: int | None = None, last: int | None = None,
+                    window: int = 20) -> list[tuple[str, float, float, int, int]]:
+    """(tag, mean of the first `window` logged iterations, mean of the last `window`, first and last iteration) for
+    each of `tags` the run logged within [first, last] (either bound may be None: open)."""
+    rows = []
+    for tag in tags:
+        if tag not in scalars:
+            continue
+        steps, values, _ = scalars[tag]
+        keep = (steps >= (-np.inf if first is None else first)) & (steps <= (np.inf if last is None else last))
+        steps, values = steps[keep], values[keep]
+        if len(steps):
+            rows.append((tag, float(values[:window].mean()), float(values[-window:].mean()), int(steps[0]),
+                         int(steps[-1])))
+    return rows
+
+
 def run_task(run_dir: Path) -> str:
     """The task a run trained (its config.json; both tasks log the same episode statistics, so the tags cannot
     tell); "climb" for a directory without one."""
@@ -103,9 +123,9 @@ def heading(run_name: str, scalars: dict, window: int) -> str | None:
             f"training (collection + update; smoothed over {window} iterations)")
 
 
-def plot(run_dir: Path, out: Path, task: str | None = None, window: int = 20) -> Path:
+def plot(run_dir: Path, out: Path, task: str | None = None, window: int = 20, scalars: dict | None = None) -> Path:
     plt = pyplot()
-    scalars = read_scalars(run_dir)
+    scalars = scalars if scalars is not None else read_scalars(run_dir)
     task = task or run_task(run_dir)
     panels = PANELS[task]
     cols = (len(panels) + 1) // 2
@@ -137,13 +157,27 @@ def main(argv: list[str] | None = None) -> int:
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("run_dir", help="a run directory of train.py (holding events.out.tfevents.* files)")
     p.add_argument("--out", default=None, help="PNG path (default: RUN_DIR/curves.png)")
-    p.add_argument("--window", type=int, default=20, help="moving-average window in iterations (default: 20)")
+    p.add_argument("--window", type=int, default=20,
+                   help="moving-average window in iterations, and --table's span (default: 20)")
+    p.add_argument("--table", action="store_true",
+                   help="also print each plotted tag's mean over the first and last --window iterations")
+    p.add_argument("--first", type=int, default=None, help="--table: skip iterations before this one")
+    p.add_argument("--last", type=int, default=None, help="--table: skip iterations after this one")
     args = p.parse_args(argv)
     run_dir = Path(args.run_dir)
     if not run_dir.is_dir():
         raise UserError(f"not a directory: {run_dir}")
-    out = plot(run_dir, Path(args.out) if args.out else run_dir / "curves.png", window=args.window)
+    if args.table and args.window < 1:
+        raise UserError(f"--table needs --window of at least 1, got {args.window}")
+    scalars = read_scalars(run_dir)
+    out = plot(run_dir, Path(args.out) if args.out else run_dir / "curves.png", window=args.window, scalars=scalars)
     print(f"wrote {out}")
+    if args.table:
+        tags = [tag for panel in PANELS[run_task(run_dir)].values() for tag in panel]
+        print(f"| tag | first {args.window} | last {args.window} | iterations |")
+        print("|---|---|---|---|")
+        for tag, start, end, lo, hi in start_end_means(scalars, tags, args.first, args.last, args.window):
+            print(f"| {tag} | {start:.3f} | {end:.3f} | {lo}-{hi} |")
     return 0
 
 
