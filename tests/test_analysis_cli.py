@@ -227,3 +227,5 @@ def test_curves_table_means_the_first_and_last_window_within_the_bounds(tmp_path
     assert "| Curriculum/weight | 6.000 | 23.000 | 105-124 |" in capsys.readouterr().out
     with pytest.raises(UserError, match="--window"):
         curves.main([str(run), "--out", str(tmp_path / "c.png"), "--table", "--window", "0"])
+    with pytest.raises(UserError, match="no logged iteration"):  # the range holds none of iterations 100-129
+        curves.main([str(run), "--out", str(tmp_path / "c.png"), "--table", "--first", "200"])

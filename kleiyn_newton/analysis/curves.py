@@ -174,9 +174,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"wrote {out}")
     if args.table:
         tags = [tag for panel in PANELS[run_task(run_dir)].values() for tag in panel]
+        rows = start_end_means(scalars, tags, args.first, args.last, args.window)
+        if not rows:  # as analysis.checkpoints does for an empty range, rather than print a header alone
+            since = "the start" if args.first is None else args.first
+            until = "the end" if args.last is None else args.last
+            raise UserError(f"--table: no logged iteration between {since} and {until} in {run_dir}")
         print(f"| tag | first {args.window} | last {args.window} | iterations |")
         print("|---|---|---|---|")
-        for tag, start, end, lo, hi in start_end_means(scalars, tags, args.first, args.last, args.window):
+        for tag, start, end, lo, hi in rows:
             print(f"| {tag} | {start:.3f} | {end:.3f} | {lo}-{hi} |")
     return 0
 
