@@ -1,10 +1,12 @@
 """The policies shipped under checkpoints/ still do what they were shipped for (issue 8, part 4: the walking policy
-walks forward at least 1 m in 4 s on flat ground), so that a change to the environment, the robot or the loader
-cannot silently break them. The distance is the base's world-frame displacement, read from the simulation state,
-not from anything the policy or the reward reports."""
+walks forward at least 1 m in 4 s on flat ground; issue 7: the climbing policy climbs at least 0.5 m within 4 s from
+the standing start between 0.90 m walls), so that a change to the environment, the robot or the loader cannot
+silently break them. Distances and heights are the base's, in the world frame, read from the simulation state, not
+from anything the policy or the reward reports."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +16,7 @@ from kleiyn_newton import training as tr
 
 ROOT = Path(__file__).resolve().parents[1]
 WALK_RUN = ROOT / "checkpoints" / "walk" / "lowstd_ramp"
+CLIMB_RUN = ROOT / "checkpoints" / "climb" / "cpu_grip_s1"
 
 
 def forward_displacement(run: Path, v_x: float, seconds: float, device: str) -> tuple[float, float, bool]:
@@ -37,3 +40,26 @@ def test_shipped_walking_policy_walks_forward_1m_in_4s(device):
     assert not ended, "the episode ended (fell) within 4 s"
     assert dx >= 1.0, f"walked {dx:.2f} m forward in 4 s"
     assert abs(dy) < dx, f"went more sideways ({dy:.2f} m) than forward ({dx:.2f} m)"
+
+
+def climb_gain(run: Path, width: float, seconds: float, device: str, tmp: Path) -> tuple[float, bool]:
+    """One world between walls ``width`` apart (the level the policy trained on: 0.3 m corner arcs, no roughness),
+    commanded v_z = 0.5 m/s from the floor at full weight, feet' friction drawn from the target's range (0.7-0.95):
+    the base's highest point within ``seconds`` over its start, and whether it fell within them."""
+    ckpt = tr.find_checkpoint(run)
+    train_env, train_cfg = tr.load_config(ckpt.parent)
+    train_env = dataclasses.replace(
+        train_env, randomization=dataclasses.replace(train_env.randomization, foot_friction=(0.7, 0.95)))
+    # The episode outlasts the window, so that a time-out cannot end it within.
+    env, _, trace = ev.climb_condition(ckpt, train_env, train_cfg, width, [0.5], num_envs=1, duration=seconds + 1.0,
+                                       device=device, seed=0, radius=0.3, roughness=0.0, cache=tmp)
+    steps = round(seconds / env.step_dt)
+    z = trace["z"][:steps, 0][trace["alive"][:steps, 0]]
+    fell = bool(trace["fell"][0]) and trace["ended"][0] < steps
+    return float(z.max() - trace["z0"][0]), fell
+
+
+def test_shipped_climbing_policy_climbs_half_a_metre_in_4s(device, tmp_path):
+    gain, fell = climb_gain(CLIMB_RUN, width=0.9, seconds=4.0, device=device, tmp=tmp_path)
+    assert not fell, "fell within 4 s"
+    assert gain >= 0.5, f"climbed {gain:.2f} m in 4 s"
