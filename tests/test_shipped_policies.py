@@ -16,7 +16,7 @@ from kleiyn_newton import training as tr
 
 ROOT = Path(__file__).resolve().parents[1]
 WALK_RUN = ROOT / "checkpoints" / "walk" / "lowstd_ramp"
-CLIMB_RUN = ROOT / "checkpoints" / "climb" / "cpu_grip_s1"
+CLIMB_RUN = ROOT / "checkpoints" / "climb" / "grip"
 
 
 def forward_displacement(run: Path, v_x: float, seconds: float, device: str) -> tuple[float, float, bool]:
