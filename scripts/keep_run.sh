@@ -24,7 +24,7 @@ for archive in "$@"; do
         echo "keep_run.sh: $dest already holds $(basename "$old"), newer than $archive's $(basename "$model")" >&2
         exit 1
     fi
-    rm -f "$dest"/model_*.pt
+    rm -f "$dest"/model_*.pt "$dest"/model_*.onnx  # an exported actor (play.py --export onnx) is its checkpoint's
     cp "$tmp/$cfg" "$tmp/$model" "$dest/"
     cp "$tmp/$run"/events.out.tfevents.* "$dest/" 2>/dev/null || true  # every chunk's: the curves read them together
     rm -rf "$tmp"

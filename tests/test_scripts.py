@@ -39,10 +39,11 @@ def test_keep_run_keeps_the_newest_checkpoint_and_every_event_file(tmp_path):
         "config.json": b'{"v": 2}', "model_900.pt": b"mid", "model_1000.pt": b"new",
         "events.out.tfevents.1.host.0": b"e1", "events.out.tfevents.2.host.0": b"e2"})
     assert _keep(tmp_path, first).returncode == 0
+    (tmp_path / "checkpoints" / run / "model_883.onnx").write_bytes(b"x")  # its exported actor, stale after 883
     done = _keep(tmp_path, second)
     assert done.returncode == 0, done.stderr
     kept = tmp_path / "checkpoints" / run
-    # by iteration, not by text: 1000 after 900 and 883
+    # by iteration, not by text: 1000 after 900 and 883; the old checkpoint's ONNX export goes with it
     assert sorted(p.name for p in kept.iterdir()) == [
         "config.json", "events.out.tfevents.1.host.0", "events.out.tfevents.2.host.0", "model_1000.pt"]
     assert (kept / "model_1000.pt").read_bytes() == b"new" and (kept / "config.json").read_bytes() == b'{"v": 2}'

@@ -10,6 +10,8 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+import pytest
+import torch
 
 from kleiyn_newton import evaluation as ev
 from kleiyn_newton import training as tr
@@ -42,24 +44,46 @@ def test_shipped_walking_policy_walks_forward_1m_in_4s(device):
     assert abs(dy) < dx, f"went more sideways ({dy:.2f} m) than forward ({dx:.2f} m)"
 
 
-def climb_gain(run: Path, width: float, seconds: float, device: str, tmp: Path) -> tuple[float, bool]:
+
+def climb_rollout(run: Path, width: float, seconds: float, device: str, tmp: Path) -> dict:
     """One world between walls ``width`` apart (the level the policy trained on: 0.3 m corner arcs, no roughness),
     commanded v_z = 0.5 m/s from the floor at full weight, feet' friction drawn from the target's range (0.7-0.95):
-    the base's highest point within ``seconds`` over its start, and whether it fell within them."""
+    the base's highest point within ``seconds`` over its start ("gain"), whether it fell within them ("fell"), and
+    the environment and policy at the end ("env", "policy")."""
     ckpt = tr.find_checkpoint(run)
     train_env, train_cfg = tr.load_config(ckpt.parent)
     train_env = dataclasses.replace(
         train_env, randomization=dataclasses.replace(train_env.randomization, foot_friction=(0.7, 0.95)))
     # The episode outlasts the window, so that a time-out cannot end it within.
-    env, _, trace = ev.climb_condition(ckpt, train_env, train_cfg, width, [0.5], num_envs=1, duration=seconds + 1.0,
-                                       device=device, seed=0, radius=0.3, roughness=0.0, cache=tmp)
+    env, runner, trace = ev.climb_condition(ckpt, train_env, train_cfg, width, [0.5], num_envs=1,
+                                            duration=seconds + 1.0, device=device, seed=0, radius=0.3,
+                                            roughness=0.0, cache=tmp)
     steps = round(seconds / env.step_dt)
     z = trace["z"][:steps, 0][trace["alive"][:steps, 0]]
-    fell = bool(trace["fell"][0]) and trace["ended"][0] < steps
-    return float(z.max() - trace["z0"][0]), fell
+    return {"gain": float(z.max() - trace["z0"][0]), "fell": bool(trace["fell"][0]) and trace["ended"][0] < steps,
+            "env": env, "policy": runner.get_inference_policy(env.device)}
 
 
-def test_shipped_climbing_policy_climbs_half_a_metre_in_4s(device, tmp_path):
-    gain, fell = climb_gain(CLIMB_RUN, width=0.9, seconds=4.0, device=device, tmp=tmp_path)
-    assert not fell, "fell within 4 s"
-    assert gain >= 0.5, f"climbed {gain:.2f} m in 4 s"
+@pytest.fixture(scope="module")
+def shipped_climb(device, tmp_path_factory):
+    return climb_rollout(CLIMB_RUN, width=0.9, seconds=4.0, device=device, tmp=tmp_path_factory.mktemp("climb"))
+
+
+def test_shipped_climbing_policy_climbs_half_a_metre_in_4s(shipped_climb):
+    assert not shipped_climb["fell"], "fell within 4 s"
+    assert shipped_climb["gain"] >= 0.5, f"climbed {shipped_climb['gain']:.2f} m in 4 s"
+
+
+def test_shipped_climbing_onnx_is_the_checkpoints_actor(shipped_climb):
+    """The ONNX actor shipped beside the checkpoint (model_<iteration>.onnx, play.py --export onnx) gives the
+    checkpoint's deterministic actions, observation normaliser included, on the climb's last observations."""
+    ort = pytest.importorskip("onnxruntime")
+    ckpt = tr.find_checkpoint(CLIMB_RUN)
+    onnx_path = ckpt.with_suffix(".onnx")
+    assert onnx_path.is_file(), f"no exported actor beside {ckpt.name}"
+    obs = shipped_climb["env"].get_observations()
+    with torch.inference_mode():
+        expected = shipped_climb["policy"](obs).cpu().numpy()
+    session = ort.InferenceSession(str(onnx_path))
+    got = session.run(["actions"], {"obs": obs["policy"].cpu().numpy().astype(np.float32)})[0]
+    np.testing.assert_allclose(got, expected, atol=1e-5, rtol=1e-5)
