@@ -44,7 +44,6 @@ def test_shipped_walking_policy_walks_forward_1m_in_4s(device):
     assert abs(dy) < dx, f"went more sideways ({dy:.2f} m) than forward ({dx:.2f} m)"
 
 
-
 def climb_rollout(run: Path, width: float, seconds: float, device: str, tmp: Path) -> dict:
     """One world between walls ``width`` apart (the level the policy trained on: 0.3 m corner arcs, no roughness),
     commanded v_z = 0.5 m/s from the floor at full weight, feet' friction drawn from the target's range (0.7-0.95):
