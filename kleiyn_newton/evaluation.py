@@ -261,11 +261,12 @@ CLIMB_MIN_GAIN_M = 0.3
 def climb_metrics(tr: dict, rows: np.ndarray) -> dict:
     """The paper's climbing metrics over the worlds in ``rows``. The climbing speed is each episode's height gain
     by its highest point (3 m once it succeeded) over the time it took, averaged over the episodes that gained at
-    least ``CLIMB_MIN_GAIN_M`` (None if none did)."""
+    least ``CLIMB_MIN_GAIN_M`` (None if none did). Where the falls happen: the mean highest waist of the episodes
+    that fell and the mean time they fell at (None without falls)."""
     dt, h = tr["dt"], tr["success_height"]
     alive = tr["alive"][:, rows]
     z = np.where(alive, tr["z"][:, rows], -np.inf)
-    success = tr["success"][rows]
+    success, fell = tr["success"][rows], tr["fell"][rows]
     t_end = (tr["ended"][rows] + 1) * dt
     max_z = np.maximum(z.max(0), tr["z0"][rows])
     max_z = np.where(success, np.maximum(max_z, h), max_z)
@@ -282,7 +283,9 @@ def climb_metrics(tr: dict, rows: np.ndarray) -> dict:
         "mean_climb_speed_mps": float(speed.mean()) if climbed.any() else None,
         "climbed": int(climbed.sum()),
         "tracking_score": tracking_score(tr, rows) if np.isfinite(tr["track"][:, rows][alive]).any() else None,
-        "falls": int(tr["fell"][rows].sum()),
+        "falls": int(fell.sum()),
+        "fall_height_m": float(max_z[fell].mean()) if fell.any() else None,
+        "time_to_fall_s": float(t_end[fell].mean()) if fell.any() else None,
     }
 
 

@@ -63,6 +63,18 @@ def test_climb_metrics_by_hand():
     # world 0: 2.6 m in 1.5 s; world 1: 0.6 m by its highest point, step 1 (1.0 s)
     assert m["mean_climb_speed_mps"] == pytest.approx((2.6 / 1.5 + 0.6 / 1.0) / 2)
     assert m["climbed"] == 2
+    assert m["fall_height_m"] is None and m["time_to_fall_s"] is None  # no falls
+
+
+def test_fall_height_and_time_are_the_fallen_episodes():
+    """World 1 falls at step 2 (1.5 s) from its highest waist, 1.0 m (step 1); world 0's success does not count."""
+    tr = _trace()
+    tr["fell"] = np.array([False, True])
+    tr["ended"] = np.array([2, 2])
+    tr["alive"][2:, 1] = False
+    m = ev.climb_metrics(tr, np.array([0, 1]))
+    assert m["falls"] == 1
+    assert m["fall_height_m"] == pytest.approx(1.0) and m["time_to_fall_s"] == pytest.approx(1.5)
 
 
 def test_climb_speed_leaves_out_episodes_that_did_not_climb():

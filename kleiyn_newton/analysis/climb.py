@@ -123,12 +123,13 @@ def _fmt(value, spec: str) -> str:
 
 def markdown(rows: list[dict]) -> str:
     out = ["| roughness [mm] | wall [mm] | v_z_ref [m/s] | success | time to 3 m [s] | climbing speed [m/s] | "
-           "tracking score | falls |", "|---|---|---|---|---|---|---|---|"]
+           "tracking score | falls | highest waist of the falls [m] |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         out.append(f"| {1000 * r['roughness_m']:.0f} | {1000 * r['wall_width_m']:.0f} | {r['vz_ref_mps']:.1f} | "
                    f"{r['success_rate']:.2f} | {_fmt(r['time_to_3m_s'], '.2f')} | "
                    f"{_fmt(r['mean_climb_speed_mps'], '.3f')} | "
-                   f"{_fmt(r['tracking_score'], '.3f')} | {r['falls']}/{r['episodes']} |")
+                   f"{_fmt(r['tracking_score'], '.3f')} | {r['falls']}/{r['episodes']} | "
+                   f"{_fmt(r['fall_height_m'], '.2f')} |")
     return "\n".join(out)
 
 
