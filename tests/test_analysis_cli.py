@@ -213,6 +213,9 @@ def test_curves_table_means_the_first_and_last_window_within_the_bounds(tmp_path
     writer = SummaryWriter(str(run))
     for i in range(30):
         writer.add_scalar("Curriculum/weight", float(i), 100 + i)
+        writer.add_scalar("Perf/collection_time", 2.0, 100 + i)
+        writer.add_scalar("Perf/learning_time", 1.0, 100 + i)
+        writer.add_scalar("Perf/total_fps", 1000.0 * (i % 7), 100 + i)
     writer.close()
     scalars = curves.read_scalars(run)
     rows = curves.start_end_means(scalars, ["Curriculum/weight", "Episode/fell"], first=105, last=124, window=3)
@@ -224,7 +227,12 @@ def test_curves_table_means_the_first_and_last_window_within_the_bounds(tmp_path
     assert start_all == end_all == pytest.approx(14.5) and (lo_all, hi_all) == (100, 129)  # open bounds: every point
     assert curves.main([str(run), "--out", str(tmp_path / "c.png"), "--table", "--window", "3", "--first", "105",
                         "--last", "124"]) == 0
-    assert "| Curriculum/weight | 6.000 | 23.000 | 105-124 |" in capsys.readouterr().out
+    # 20 iterations of 3 s: 1 min; samples/s (i % 7) * 1000 for i = 5..24, whose 10th and 11th smallest are 3000
+    assert curves.span_timing(scalars, 105, 124) == (20, pytest.approx(1.0), pytest.approx(3000.0))
+    assert curves.span_timing(scalars, 200, None) is None
+    out = capsys.readouterr().out
+    assert "| Curriculum/weight | 6.000 | 23.000 | 105-124 |" in out
+    assert "20 iterations logged, 1.0 min of collection + update, median 3,000 samples/s" in out
     with pytest.raises(UserError, match="--window"):
         curves.main([str(run), "--out", str(tmp_path / "c.png"), "--table", "--window", "0"])
     with pytest.raises(UserError, match="no logged iteration"):  # the range holds none of iterations 100-129

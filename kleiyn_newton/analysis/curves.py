@@ -4,7 +4,8 @@ iteration (and, on a second axis, the wall-clock training time summed over resum
     python -m kleiyn_newton.analysis.curves logs/climb/RUN [--out docs/training_climb.png]
 
 With --table it also prints (Markdown) each plotted tag's mean over the first and the last --window logged
-iterations between --first and --last: the "start -> end" rows of docs/training.md's tables.
+iterations between --first and --last: the "start -> end" rows of docs/training.md's tables; and those iterations'
+training time (collection + update) and median samples per second.
 """
 
 from __future__ import annotations
@@ -98,6 +99,23 @@ def start_end_means(scalars: dict, tags: list[str], first: int | None = None, la
     return rows
 
 
+def span_timing(scalars: dict, first: int | None = None, last: int | None = None) -> tuple[int, float, float] | None:
+    """Over the logged iterations within [first, last]: their count, their training time [min] (collection + update,
+    as training_hours) and the median samples per second (rsl-rl's Perf/total_fps); None for a run that logged no
+    timings there. A chunk's cost in docs/training.md."""
+    if not {"Perf/collection_time", "Perf/learning_time", "Perf/total_fps"} <= scalars.keys():
+        return None
+    steps, collect, _ = scalars["Perf/collection_time"]
+    _, learn, _ = scalars["Perf/learning_time"]
+    fps_steps, fps, _ = scalars["Perf/total_fps"]
+    lo, hi = -np.inf if first is None else first, np.inf if last is None else last
+    keep = (steps >= lo) & (steps <= hi)
+    keep_fps = (fps_steps >= lo) & (fps_steps <= hi)
+    if not keep.any():
+        return None
+    return int(keep.sum()), float((collect[keep] + learn[keep]).sum() / 60.0), float(np.median(fps[keep_fps]))
+
+
 def run_task(run_dir: Path) -> str:
     """The task a run trained (its config.json; both tasks log the same episode statistics, so the tags cannot
     tell); "climb" for a directory without one."""
@@ -183,6 +201,10 @@ def main(argv: list[str] | None = None) -> int:
         print("|---|---|---|---|")
         for tag, start, end, lo, hi in rows:
             print(f"| {tag} | {start:.3f} | {end:.3f} | {lo}-{hi} |")
+        timing = span_timing(scalars, args.first, args.last)
+        if timing:
+            n, minutes, fps = timing
+            print(f"{n} iterations logged, {minutes:.1f} min of collection + update, median {fps:,.0f} samples/s")
     return 0
 
 
