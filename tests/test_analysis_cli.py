@@ -107,10 +107,12 @@ def test_climbing_evaluation_writes_its_figures_table_and_target(runs, walk_run,
     out = tmp_path / "docs"
     assert climb.main(["--checkpoint", str(runs / "waist"), "--wall-width", "0.9", "--vz", "0.3", "0.5",
                        "--roughness", "0", "0.02", "--duration", "0.2", "--num-envs", "2", "--device", "cpu",
-                       "--out", str(out)]) == 0
+                       "--out", str(out), "--set", "env.randomization.foot_friction=(0.7,0.95)"]) == 0
     for name in ("climb_widths.png", "climb_zt.png", "climb_speeds.png"):
         assert (out / name).stat().st_size > 10_000
-    rows = json.loads((out / "climb.json").read_text())["rows"]
+    written = json.loads((out / "climb.json").read_text())
+    assert written["overrides"] == ["env.randomization.foot_friction=(0.7,0.95)"]
+    rows = written["rows"]
     assert [(r["roughness_m"], r["vz_ref_mps"]) for r in rows] == [(0.0, 0.3), (0.0, 0.5), (0.02, 0.3), (0.02, 0.5)]
     printed = capsys.readouterr().out
     assert "| 20 | 900 | 0.5 |" in printed and "target (0.90 m at 0.5 m/s" in printed
@@ -121,6 +123,8 @@ def test_climbing_evaluation_writes_its_figures_table_and_target(runs, walk_run,
     assert "not reached" in climb.target_line([{**reached, "mean_climb_speed_mps": None}])  # none climbed
     with pytest.raises(UserError, match="not a climbing one"):
         climb.main(["--checkpoint", str(walk_run), "--num-envs", "1", "--device", "cpu", "--out", str(out)])
+    with pytest.raises(UserError, match="env.<field>"):  # the policy's training settings are its own
+        climb.main(["--checkpoint", str(runs / "waist"), "--set", "train.algorithm.gamma=0.9"])
 
 
 def test_curves_read_a_forked_run_with_its_own_iterations_and_the_action_std(tmp_path):

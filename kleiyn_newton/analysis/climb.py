@@ -22,7 +22,8 @@ import numpy as np
 
 from kleiyn_newton import terrain as T
 from kleiyn_newton.cli import (
-    ArgumentParser, add_evaluation_args, check_evaluation_args, check_within, load_stack, run_main,
+    ArgumentParser, add_evaluation_args, check_env_overrides, check_evaluation_args, check_within, load_stack,
+    run_main,
 )
 from kleiyn_newton.plotting import pyplot, save
 
@@ -43,6 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="commanded speeds on --speed-wall [m/s] (default: 0.2 0.3 0.4 0.5)")
     p.add_argument("--roughness", type=float, nargs="+", default=None, metavar="R",
                    help="wall roughness amplitudes [m] (default: 0 and the last training level's)")
+    p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
+                   help="evaluate under other settings than the run's: env.<field>=VALUE as play.py --set (e.g. "
+                        "\"env.randomization.foot_friction=(0.7,0.95)\" for a run trained on other friction)")
     add_evaluation_args(p, 10.0)
     return p
 
@@ -65,6 +69,7 @@ def evaluate(ckpt: Path, args, device: str) -> tuple[list[dict], dict]:
     from kleiyn_newton.env import CACHE_DIR  # noqa: PLC0415
 
     train_env, train_cfg = tr.load_task_config(ckpt, "climb")
+    tr.apply_overrides(train_env, train_cfg, args.set)
     roughness = args.roughness if args.roughness is not None else [0.0, T.eval_cells()[0].roughness]
     rows, traces = [], {}
     for rough in roughness:
@@ -152,6 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     check_within("--wall-width", args.wall_width, T.EVAL_WIDTH_RANGE, "the chimney terrain")
     check_within("--speed-wall", args.speed_wall, T.EVAL_WIDTH_RANGE, "the chimney terrain")
     check_within("--roughness", args.roughness, T.EVAL_ROUGHNESS_RANGE, "the chimney terrain")
+    check_env_overrides(args.set)
     device = load_stack(args.device)
     from kleiyn_newton import evaluation as ev  # noqa: PLC0415
     from kleiyn_newton import training as tr  # noqa: PLC0415
@@ -167,7 +173,8 @@ def main(argv: list[str] | None = None) -> int:
             ev.plot_climb(trace_groups(traces, rough, lambda w, vz: abs(w - args.speed_wall) < 1e-9, args.num_envs),
                           out / "climb_speeds.png")]
     ev.write_json(out / "climb.json", {"checkpoint": str(ckpt), "episodes_per_condition": args.num_envs,
-                                       "duration_s": args.duration, "device": device, "rows": rows})
+                                       "duration_s": args.duration, "device": device, "overrides": args.set,
+                                       "rows": rows})
     print(markdown(rows))
     print(PAPER)
     print(target_line(rows))
