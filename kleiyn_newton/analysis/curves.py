@@ -113,7 +113,8 @@ def span_timing(scalars: dict, first: int | None = None, last: int | None = None
     keep_fps = (fps_steps >= lo) & (fps_steps <= hi)
     if not keep.any():
         return None
-    return int(keep.sum()), float((collect[keep] + learn[keep]).sum() / 60.0), float(np.median(fps[keep_fps]))
+    median_fps = float(np.median(fps[keep_fps])) if keep_fps.any() else float("nan")  # no throughput logged there
+    return int(keep.sum()), float((collect[keep] + learn[keep]).sum() / 60.0), median_fps
 
 
 def run_task(run_dir: Path) -> str:
