@@ -28,7 +28,8 @@ from pathlib import Path
 
 from kleiyn_newton import terrain as T
 from kleiyn_newton.cli import (
-    ArgumentParser, UserError, check_braced_share, check_env_overrides, check_within, load_stack, run_main,
+    ArgumentParser, UserError, add_env_overrides_arg, check_braced_share, check_env_overrides, check_within,
+    load_stack, run_main,
 )
 
 
@@ -69,10 +70,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-record", action="store_true", help="skip the USD recording")
     p.add_argument("--video", action="store_true", help="also render rollout.mp4 (needs headless OpenGL)")
     p.add_argument("--export", choices=["onnx", "jit"], default=None, help="export the actor")
-    p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
-                   help="evaluate under other settings than the run's: env.<field>=VALUE as train.py --set (e.g. "
-                        "env.sim.iterations=10, env.randomization.foot_friction=(0.6,0.6)); the evaluation's own "
-                        "terrain, commands, duration and disturbances still apply")
+    add_env_overrides_arg(p, "e.g. env.sim.iterations=10, env.randomization.foot_friction=(0.6,0.6); the "
+                             "evaluation's own terrain, commands, duration and disturbances still apply")
     return p
 
 

@@ -35,6 +35,14 @@ def check_braced_share(share: float) -> None:
         raise UserError(f"--braced-starts {share} must be a share within 0 and 1")
 
 
+def add_env_overrides_arg(p: argparse.ArgumentParser, example: str) -> None:
+    """An evaluation's --set (env.<field>=VALUE items over the run's own settings; check them with
+    ``check_env_overrides``, apply them with ``training.apply_overrides``); ``example``: the help's own."""
+    p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
+                   help=f"evaluate under other settings than the run's: env.<field>=VALUE as train.py --set "
+                        f"({example})")
+
+
 def check_env_overrides(items: list[str]) -> None:
     """An evaluation's --set: env.<field>=VALUE only, since the policy's training settings are its own."""
     if any(not item.startswith("env.") for item in items):

@@ -24,8 +24,8 @@ import numpy as np
 
 from kleiyn_newton import terrain as T
 from kleiyn_newton.cli import (
-    ArgumentParser, UserError, add_evaluation_args, check_braced_share, check_env_overrides, check_evaluation_args,
-    check_within, load_stack, run_main,
+    ArgumentParser, UserError, add_env_overrides_arg, add_evaluation_args, check_braced_share, check_env_overrides,
+    check_evaluation_args, check_within, load_stack, run_main,
 )
 from kleiyn_newton.plotting import pyplot, save
 
@@ -48,8 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vz", type=float, default=0.5, help="commanded v_z [m/s] (default: 0.5)")
     p.add_argument("--braced-starts", type=float, default=0.0, metavar="SHARE",
                    help="share of episodes that start braced on the walls (default: 0, from the floor)")
-    p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
-                   help="env.<field>=VALUE overrides for every checkpoint, as play.py --set (e.g. env.gravity=8.83)")
+    add_env_overrides_arg(p, "for every checkpoint, e.g. env.gravity=8.83")
     p.add_argument("--name", default="checkpoint_series", help="output file stem (default: checkpoint_series)")
     add_evaluation_args(p, 10.0)
     return p

@@ -22,8 +22,8 @@ import numpy as np
 
 from kleiyn_newton import terrain as T
 from kleiyn_newton.cli import (
-    ArgumentParser, add_evaluation_args, check_env_overrides, check_evaluation_args, check_within, load_stack,
-    run_main,
+    ArgumentParser, add_env_overrides_arg, add_evaluation_args, check_env_overrides, check_evaluation_args,
+    check_within, load_stack, run_main,
 )
 from kleiyn_newton.plotting import pyplot, save
 
@@ -44,9 +44,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="commanded speeds on --speed-wall [m/s] (default: 0.2 0.3 0.4 0.5)")
     p.add_argument("--roughness", type=float, nargs="+", default=None, metavar="R",
                    help="wall roughness amplitudes [m] (default: 0 and the last training level's)")
-    p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
-                   help="evaluate under other settings than the run's: env.<field>=VALUE as play.py --set (e.g. "
-                        "\"env.randomization.foot_friction=(0.7,0.95)\" for a run trained on other friction)")
+    add_env_overrides_arg(p, "e.g. \"env.randomization.foot_friction=(0.7,0.95)\" for a run trained on other "
+                             "friction")
     add_evaluation_args(p, 10.0)
     return p
 
