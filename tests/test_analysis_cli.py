@@ -111,7 +111,7 @@ def test_climbing_evaluation_writes_its_figures_table_and_target(runs, walk_run,
     for name in ("climb_widths.png", "climb_zt.png", "climb_speeds.png"):
         assert (out / name).stat().st_size > 10_000
     written = json.loads((out / "climb.json").read_text())
-    assert written["overrides"] == ["env.randomization.foot_friction=(0.7,0.95)"]
+    assert written["overrides"] == ["env.randomization.foot_friction=(0.7,0.95)"] and written["terrain"] == "meshes"
     rows = written["rows"]
     assert [(r["roughness_m"], r["vz_ref_mps"]) for r in rows] == [(0.0, 0.3), (0.0, 0.5), (0.02, 0.3), (0.02, 0.5)]
     printed = capsys.readouterr().out
@@ -241,3 +241,22 @@ def test_curves_table_means_the_first_and_last_window_within_the_bounds(tmp_path
         curves.main([str(run), "--out", str(tmp_path / "c.png"), "--table", "--window", "0"])
     with pytest.raises(UserError, match="no logged iteration"):  # the range holds none of iterations 100-129
         curves.main([str(run), "--out", str(tmp_path / "c.png"), "--table", "--first", "200"])
+
+
+def test_climbing_evaluation_builds_the_training_boxes_when_asked(runs, monkeypatch):
+    """--boxes reaches every chimney the evaluation builds (the walls as the training's tiles, not meshes)."""
+    from kleiyn_newton import evaluation as ev
+    from kleiyn_newton import training as tr
+
+    built = []
+
+    def record(*args, boxes, roughness, **kwargs):
+        built.append((roughness, boxes))
+        raise StopIteration  # nothing to simulate: only the request matters
+
+    monkeypatch.setattr(ev, "climb_condition", record)
+    for extra, boxes in (([], False), (["--boxes"], True)):
+        args = climb.build_parser().parse_args(["--checkpoint", "x", "--roughness", "0.03"] + extra)
+        with pytest.raises(StopIteration):
+            climb.evaluate(tr.find_checkpoint(runs / "waist"), args, "cpu")
+        assert built.pop() == (0.03, boxes)

@@ -2,7 +2,8 @@
 simulation at v_z_ref = 0.5 m/s, 750 mm only thanks to the waist; the real robot 150-170 mm/s on 800-1000 mm).
 Every wall width at 0.5 m/s, and the 0.90 m wall at every commanded speed, from the standing start on the floor with
 sharp corners (r = 0), foot friction and masses randomised as in training, no pushes; once with smooth walls and
-once with the last training level's roughness.
+once with the last training level's roughness (as meshes; --boxes: as the training's boxes, whose 1 m wall tiles
+carry the roughness as steps).
 
     python -m kleiyn_newton.analysis.climb --checkpoint checkpoints/climb/RUN
 
@@ -44,6 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="commanded speeds on --speed-wall [m/s] (default: 0.2 0.3 0.4 0.5)")
     p.add_argument("--roughness", type=float, nargs="+", default=None, metavar="R",
                    help="wall roughness amplitudes [m] (default: 0 and the last training level's)")
+    p.add_argument("--boxes", action="store_true",
+                   help="the chimneys as the training's boxes (the walls' roughness as 1 m tiles, "
+                        "env.terrain_box_tile), not as meshes (smooth bumps on a 0.3 m lattice)")
     add_env_overrides_arg(p, "e.g. \"env.randomization.foot_friction=(0.7,0.95)\" for a run trained on other "
                              "friction")
     add_evaluation_args(p, 10.0)
@@ -75,7 +79,7 @@ def evaluate(ckpt: Path, args, device: str) -> tuple[list[dict], dict]:
         for width, speeds in conditions(args):
             env, _, trace = ev.climb_condition(
                 ckpt, train_env, train_cfg, width, speeds, num_envs=args.num_envs, duration=args.duration,
-                device=device, seed=args.seed, roughness=rough, cache=CACHE_DIR)
+                device=device, seed=args.seed, roughness=rough, boxes=args.boxes, cache=CACHE_DIR)
             for k, vz in enumerate(speeds):
                 sel = np.arange(k * args.num_envs, (k + 1) * args.num_envs)
                 rows.append({"roughness_m": rough, "wall_width_m": width, "vz_ref_mps": vz,
@@ -173,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
                           out / "climb_speeds.png")]
     ev.write_json(out / "climb.json", {"checkpoint": str(ckpt), "episodes_per_condition": args.num_envs,
                                        "duration_s": args.duration, "device": device, "overrides": args.set,
-                                       "rows": rows})
+                                       "terrain": "boxes" if args.boxes else "meshes", "rows": rows})
     print(markdown(rows))
     print(PAPER)
     print(target_line(rows))
