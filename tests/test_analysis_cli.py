@@ -244,7 +244,7 @@ def test_curves_table_means_the_first_and_last_window_within_the_bounds(tmp_path
 
 
 def test_climbing_evaluation_builds_the_training_boxes_when_asked(runs, monkeypatch):
-    """--boxes reaches every chimney the evaluation builds (the walls as the training's tiles, not meshes)."""
+    """--boxes asks the evaluation for its chimneys as the training's boxes (the walls as tiles), not as meshes."""
     from kleiyn_newton import evaluation as ev
     from kleiyn_newton import training as tr
 
