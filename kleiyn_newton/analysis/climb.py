@@ -2,8 +2,8 @@
 simulation at v_z_ref = 0.5 m/s, 750 mm only thanks to the waist; the real robot 150-170 mm/s on 800-1000 mm).
 Every wall width at 0.5 m/s, and the 0.90 m wall at every commanded speed, from the standing start on the floor with
 sharp corners (r = 0), foot friction and masses randomised as in training, no pushes; once with smooth walls and
-once with the last training level's roughness (as meshes; --boxes: as the training's boxes, whose 1 m wall tiles
-carry the roughness as steps).
+once with the last training level's roughness (as meshes; --boxes: as the training's boxes, whose wall tiles carry
+the roughness as steps).
 
     python -m kleiyn_newton.analysis.climb --checkpoint checkpoints/climb/RUN
 
@@ -46,8 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--roughness", type=float, nargs="+", default=None, metavar="R",
                    help="wall roughness amplitudes [m] (default: 0 and the last training level's)")
     p.add_argument("--boxes", action="store_true",
-                   help="the chimneys as the training's boxes (the walls' roughness as 1 m tiles, "
-                        "env.terrain_box_tile), not as meshes (smooth bumps on a 0.3 m lattice)")
+                   help="the chimneys as the training's boxes (the walls' roughness as steps between tiles of "
+                        "the run's env.terrain_box_tile), not as meshes (the roughness field's smooth bumps)")
     add_env_overrides_arg(p, "e.g. \"env.randomization.foot_friction=(0.7,0.95)\" for a run trained on other "
                              "friction")
     add_evaluation_args(p, 10.0)
