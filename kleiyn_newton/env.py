@@ -235,10 +235,10 @@ class KleiynEnv(VecEnv):
             if not lowest <= lo <= hi < cfg.success_height:
                 raise ValueError(f"braced_start_height must be ordered within {lowest:.2f}..{cfg.success_height} m "
                                  f"(feet on the vertical walls, below success), got {cfg.braced_start_height}")
-        rng = np.random.default_rng(cfg.seed)
         level0 = min(max(cfg.curriculum.start_level, 0), t.num_levels - 1)
-        cells = level0 * t.num_columns + rng.integers(0, t.num_columns, n)
-        # any cell: the curriculum may send a world there later
+        # Every column equally often, in blocks of num_columns worlds: an evaluation's block of worlds per condition
+        # meets each of its cells (e.g. wall seeds) alike. Any cell: the curriculum may send a world there later.
+        cells = level0 * t.num_columns + np.arange(n) % t.num_columns
         if not cfg.waist and np.any(t.params["spawn_fold"] != 0):
             raise ValueError("the no-waist robot does not fit this terrain's narrowest chimneys (they need the waist)")
         self._cell_boxes = None  # (cells, boxes, 7)

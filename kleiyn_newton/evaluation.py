@@ -22,19 +22,22 @@ from kleiyn_newton.training import check_compatible, read_checkpoint
 
 
 def chimney_terrain(width: float, *, radius: float = 0.0, roughness: float | None = None, length: float | None = None,
-                    cache: Path) -> Path:
-    """A single evaluation chimney (default: sharp corners, the last training level's roughness) as USD."""
+                    seeds: tuple[int, ...] = (0,), cache: Path) -> Path:
+    """An evaluation chimney (default: sharp corners, the last training level's roughness) as USD: one cell per
+    wall-roughness seed in ``seeds``, side by side (the environment spreads its worlds over them alike)."""
     base = T.eval_cells()[0]
     cell = dataclasses.replace(
         base, width=width, radius=radius, roughness=base.roughness if roughness is None else roughness,
         length=length or base.length)
     from kleiyn_newton.assets.terrain import write_terrain_usd  # noqa: PLC0415
 
-    name = f"terrain_chimney_w{width:.3f}_r{radius:.3f}_rough{cell.roughness:.3f}_len{cell.length:.2f}.usdc"
-    path = cache / name
+    name = f"terrain_chimney_w{width:.3f}_r{radius:.3f}_rough{cell.roughness:.3f}_len{cell.length:.2f}"
+    if tuple(seeds) != (0,):
+        name += "_seeds" + "-".join(str(s) for s in seeds)
+    path = cache / f"{name}.usdc"
     if not path.is_file():
         try:
-            write_terrain_usd(T.chimney_row([cell], "eval_cell"), path)
+            write_terrain_usd(T.chimney_row([dataclasses.replace(cell, seed=s) for s in seeds], "eval_cell"), path)
         except ValueError as exc:  # e.g. too narrow for the torso even folded
             raise UserError(f"wall width {width} m: {exc}") from exc
     return path
@@ -154,13 +157,18 @@ def climb_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, width: fl
                     num_envs: int, duration: float, device: str, seed: int, wall_length: float | None = None,
                     radius: float = 0.0, roughness: float | None = None, disturbances: bool = False,
                     braced_starts: float = 0.0, boxes: bool = False, stochastic: bool = False, torques: bool = False,
-                    cache: Path):
+                    wall_seeds: int = 1, cache: Path):
     """One evaluation chimney of ``width`` (arc radius ``radius``, wall ``roughness``: chimney_terrain's defaults;
     meshes, or ``boxes`` as in training): ``num_envs`` episodes for every commanded speed, all in parallel (world
     k * num_envs + i runs episode i of speed k), from the floor or, a share ``braced_starts`` of them, braced on the
-    walls; ``stochastic``: actions sampled as in training. Returns (env, runner, trace)."""
+    walls; ``stochastic``: actions sampled as in training. ``wall_seeds`` > 1: that many chimneys of the same width,
+    each with its own wall roughness (seeds 0, 1, ...), every speed's episodes shared alike between them (episode i
+    on seed i % wall_seeds). Returns (env, runner, trace)."""
+    if wall_seeds < 1 or num_envs % wall_seeds:
+        raise UserError(f"{num_envs} episodes per condition cannot be shared alike between {wall_seeds} wall seeds")
     n = num_envs * len(speeds)
-    terrain = str(chimney_terrain(width, radius=radius, roughness=roughness, length=wall_length, cache=cache))
+    terrain = str(chimney_terrain(width, radius=radius, roughness=roughness, length=wall_length,
+                                  seeds=tuple(range(wall_seeds)), cache=cache))
     cfg = eval_config(train_env, num_envs=n, duration=duration, terrain=terrain,
                       commands={"v_z": (min(speeds), max(speeds))}, disturbances=disturbances,
                       braced_starts=braced_starts, boxes=boxes)

@@ -106,16 +106,22 @@ def test_climbing_evaluation_writes_its_figures_table_and_target(runs, walk_run,
     assert climb.conditions(args) == [(0.75, [0.5]), (0.9, [0.2, 0.5]), (1.1, [0.5])]
     out = tmp_path / "docs"
     assert climb.main(["--checkpoint", str(runs / "waist"), "--wall-width", "0.9", "--vz", "0.3", "0.5",
-                       "--roughness", "0", "0.02", "--duration", "0.2", "--num-envs", "2", "--device", "cpu",
-                       "--out", str(out), "--set", "env.randomization.foot_friction=(0.7,0.95)"]) == 0
+                       "--roughness", "0", "0.02", "--duration", "0.2", "--num-envs", "2", "--wall-seeds", "2",
+                       "--device", "cpu", "--out", str(out), "--set", "env.randomization.foot_friction=(0.7,0.95)"]) == 0
     for name in ("climb_widths.png", "climb_zt.png", "climb_speeds.png"):
         assert (out / name).stat().st_size > 10_000
     written = json.loads((out / "climb.json").read_text())
     assert written["overrides"] == ["env.randomization.foot_friction=(0.7,0.95)"] and written["terrain"] == "meshes"
     rows = written["rows"]
     assert [(r["roughness_m"], r["vz_ref_mps"]) for r in rows] == [(0.0, 0.3), (0.0, 0.5), (0.02, 0.3), (0.02, 0.5)]
+    # --wall-seeds 2: one episode per seed; equal shares, so the condition's rate is the mean of the seeds' rates
+    assert written["wall_seeds"] == 2
+    for r in rows:
+        assert len(r["success_per_wall_seed"]) == 2
+        assert r["success_rate"] == pytest.approx(sum(r["success_per_wall_seed"]) / 2)
     printed = capsys.readouterr().out
     assert "| 20 | 900 | 0.5 |" in printed and "target (0.90 m at 0.5 m/s" in printed
+    assert "success per wall seed |" in printed
     reached = {"wall_width_m": 0.9, "vz_ref_mps": 0.5, "success_rate": 0.95, "mean_climb_speed_mps": 0.31,
                "roughness_m": 0.0}
     assert "holds" in climb.target_line([reached])
@@ -125,6 +131,8 @@ def test_climbing_evaluation_writes_its_figures_table_and_target(runs, walk_run,
         climb.main(["--checkpoint", str(walk_run), "--num-envs", "1", "--device", "cpu", "--out", str(out)])
     with pytest.raises(UserError, match="env.<field>"):  # the policy's training settings are its own
         climb.main(["--checkpoint", str(runs / "waist"), "--set", "train.algorithm.gamma=0.9"])
+    with pytest.raises(UserError, match="multiple of --wall-seeds"):  # the seeds' shares would differ
+        climb.main(["--checkpoint", str(runs / "waist"), "--num-envs", "3", "--wall-seeds", "2"])
 
 
 def test_curves_read_a_forked_run_with_its_own_iterations_and_the_action_std(tmp_path):

@@ -265,6 +265,12 @@ def test_evaluation_uses_the_specified_walls_whatever_the_training_terrain(tmp_p
 
     t = read_cell_table(chimney_terrain(0.9, radius=0.3, roughness=0.0, cache=tmp_path))
     assert (t.params["width"][0], t.params["radius"][0], t.params["roughness"][0]) == pytest.approx((0.9, 0.3, 0.0))
+    # analysis.climb --wall-seeds: the same chimney once per roughness seed, side by side
+    path = chimney_terrain(0.9, roughness=0.03, seeds=(0, 1, 2), cache=tmp_path)
+    t = read_cell_table(path)
+    assert (t.num_levels, t.num_columns) == (1, 3) and list(t.params["seed"]) == [0, 1, 2]
+    assert np.allclose(t.params["width"], 0.9) and np.allclose(t.params["roughness"], 0.03)
+    assert path != chimney_terrain(0.9, roughness=0.03, cache=tmp_path)  # seed 0 alone is another file
 
 
 def _tensors(tree) -> list[torch.Tensor]:

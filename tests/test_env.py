@@ -354,6 +354,17 @@ def test_masked_reset_changes_exactly_those_worlds(climb_env):
     b.reset_world_mask.zero_()
 
 
+def test_worlds_start_spread_alike_over_the_columns(small_climb_terrain):
+    """World i starts in column i % columns of the start level: every block of as many worlds as columns meets each
+    column once (an evaluation's conditions and wall seeds stay balanced)."""
+    curriculum = dataclasses.replace(make_config("climb").curriculum, start_level=1)
+    env = KleiynEnv(climb_config(small_climb_terrain, curriculum=curriculum, braced_start_share=0.0), "cpu")
+    t = env.table
+    assert np.array_equal(env.buf.cell.numpy(), 1 * t.num_columns + np.arange(N) % t.num_columns)
+    origin = t.origins[1 * t.num_columns + np.arange(N) % t.num_columns]
+    np.testing.assert_allclose(env.world.joint_q()[:, :2], origin[:, :2], atol=0.05)  # and the robots stand there
+
+
 def test_nan_in_one_world_resets_only_that_world(small_climb_terrain):
     env = KleiynEnv(climb_config(small_climb_terrain), "cpu")
     for _ in range(3):

@@ -3,7 +3,7 @@ simulation at v_z_ref = 0.5 m/s, 750 mm only thanks to the waist; the real robot
 Every wall width at 0.5 m/s, and the 0.90 m wall at every commanded speed, from the standing start on the floor with
 sharp corners (r = 0), foot friction and masses randomised as in training, no pushes; once with smooth walls and
 once with the last training level's roughness (as meshes; --boxes: as the training's boxes, whose wall tiles carry
-the roughness as steps).
+the roughness as steps); --wall-seeds K shares each condition's episodes between K rough chimneys of other seeds.
 
     python -m kleiyn_newton.analysis.climb --checkpoint checkpoints/climb/RUN
 
@@ -23,8 +23,8 @@ import numpy as np
 
 from kleiyn_newton import terrain as T
 from kleiyn_newton.cli import (
-    ArgumentParser, add_env_overrides_arg, add_evaluation_args, check_env_overrides, check_evaluation_args,
-    check_within, load_stack, run_main,
+    ArgumentParser, UserError, add_env_overrides_arg, add_evaluation_args, check_env_overrides,
+    check_evaluation_args, check_within, load_stack, run_main,
 )
 from kleiyn_newton.plotting import pyplot, save
 
@@ -48,6 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--boxes", action="store_true",
                    help="the chimneys as the training's boxes (the walls' roughness as steps between tiles of "
                         "the run's env.terrain_box_tile), not as meshes (the roughness field's smooth bumps)")
+    p.add_argument("--wall-seeds", type=int, default=1, metavar="K",
+                   help="chimneys per condition, each with its own wall roughness (seeds 0..K-1), the episodes "
+                        "shared alike between them; --num-envs must be a multiple (default: 1)")
     add_env_overrides_arg(p, "e.g. \"env.randomization.foot_friction=(0.7,0.95)\" for a run trained on other "
                              "friction")
     add_evaluation_args(p, 10.0)
@@ -79,11 +82,14 @@ def evaluate(ckpt: Path, args, device: str) -> tuple[list[dict], dict]:
         for width, speeds in conditions(args):
             env, _, trace = ev.climb_condition(
                 ckpt, train_env, train_cfg, width, speeds, num_envs=args.num_envs, duration=args.duration,
-                device=device, seed=args.seed, roughness=rough, boxes=args.boxes, cache=CACHE_DIR)
+                device=device, seed=args.seed, roughness=rough, boxes=args.boxes, wall_seeds=args.wall_seeds,
+                cache=CACHE_DIR)
             for k, vz in enumerate(speeds):
                 sel = np.arange(k * args.num_envs, (k + 1) * args.num_envs)
+                per_seed = [float(trace["success"][sel[sel % args.wall_seeds == s]].mean())
+                            for s in range(args.wall_seeds)]  # episode i climbs the chimney of seed i % K
                 rows.append({"roughness_m": rough, "wall_width_m": width, "vz_ref_mps": vz,
-                             **ev.climb_metrics(trace, sel)})
+                             **ev.climb_metrics(trace, sel), "success_per_wall_seed": per_seed})
             traces[(rough, width)] = (trace, speeds)
             del env
     return rows, traces
@@ -130,14 +136,17 @@ def _fmt(value, spec: str) -> str:
 
 
 def markdown(rows: list[dict]) -> str:
+    seeds = max(len(r.get("success_per_wall_seed", [])) for r in rows) > 1  # --wall-seeds: each seed's share too
     out = ["| roughness [mm] | wall [mm] | v_z_ref [m/s] | success | time to 3 m [s] | climbing speed [m/s] | "
-           "tracking score | falls | highest waist of the falls [m] |", "|---|---|---|---|---|---|---|---|---|"]
+           "tracking score | falls | highest waist of the falls [m] |" + (" success per wall seed |" if seeds else ""),
+           "|---|---|---|---|---|---|---|---|---|" + ("---|" if seeds else "")]
     for r in rows:
         out.append(f"| {1000 * r['roughness_m']:.0f} | {1000 * r['wall_width_m']:.0f} | {r['vz_ref_mps']:.1f} | "
                    f"{r['success_rate']:.2f} | {_fmt(r['time_to_3m_s'], '.2f')} | "
                    f"{_fmt(r['mean_climb_speed_mps'], '.3f')} | "
                    f"{_fmt(r['tracking_score'], '.3f')} | {r['falls']}/{r['episodes']} | "
-                   f"{_fmt(r['fall_height_m'], '.2f')} |")
+                   f"{_fmt(r['fall_height_m'], '.2f')} |"
+                   + (" " + " / ".join(f"{x:.2f}" for x in r["success_per_wall_seed"]) + " |" if seeds else ""))
     return "\n".join(out)
 
 
@@ -161,6 +170,8 @@ def main(argv: list[str] | None = None) -> int:
     check_within("--speed-wall", args.speed_wall, T.EVAL_WIDTH_RANGE, "the chimney terrain")
     check_within("--roughness", args.roughness, T.EVAL_ROUGHNESS_RANGE, "the chimney terrain")
     check_env_overrides(args.set)
+    if args.wall_seeds < 1 or args.num_envs % args.wall_seeds:
+        raise UserError(f"--num-envs {args.num_envs} must be a multiple of --wall-seeds {args.wall_seeds}")
     device = load_stack(args.device)
     from kleiyn_newton import evaluation as ev  # noqa: PLC0415
     from kleiyn_newton import training as tr  # noqa: PLC0415
@@ -177,7 +188,8 @@ def main(argv: list[str] | None = None) -> int:
                           out / "climb_speeds.png")]
     ev.write_json(out / "climb.json", {"checkpoint": str(ckpt), "episodes_per_condition": args.num_envs,
                                        "duration_s": args.duration, "device": device, "overrides": args.set,
-                                       "terrain": "boxes" if args.boxes else "meshes", "rows": rows})
+                                       "terrain": "boxes" if args.boxes else "meshes",
+                                       "wall_seeds": args.wall_seeds, "rows": rows})
     print(markdown(rows))
     print(PAPER)
     print(target_line(rows))
