@@ -82,16 +82,23 @@ CACHE_DIR = Path(os.environ.get("KLEIYN_CACHE", Path.home() / ".cache" / "kleiyn
 
 
 def resolve_terrain(cfg: EnvConfig) -> Path | None:
-    """The terrain USD of a config: a committed terrain by name, "flat", a path, or (``fixed_radius``) a chimney
-    grid with a fixed junction radius r, generated once into the cache."""
-    if cfg.fixed_radius is not None:
-        r = float(cfg.fixed_radius)
-        if not 0.0 <= r < 0.45:
-            raise ValueError(f"fixed_radius {r} m outside [0, 0.45)")
-        path = CACHE_DIR / f"terrain_climb_grid_r{r:.3f}.usdc"
+    """The terrain USD of a config: a committed terrain by name, "flat", a path, or a chimney grid generated once
+    into the cache: with a fixed junction radius r (``fixed_radius``), or with ``wall_seeds`` columns per width."""
+    seeds = int(getattr(cfg, "wall_seeds", 1))
+    if seeds < 1:
+        raise ValueError(f"wall_seeds must be >= 1, got {seeds}")
+    if seeds > 1 and cfg.fixed_radius is None and cfg.terrain != "climb_grid":
+        raise ValueError(f"wall_seeds {seeds} repeats the climb_grid's columns; terrain {cfg.terrain!r} has none")
+    if cfg.fixed_radius is not None or seeds > 1:
+        grid, name = ClimbGridConfig(wall_seeds=seeds), "terrain_climb_grid"
+        if cfg.fixed_radius is not None:
+            r = float(cfg.fixed_radius)
+            if not 0.0 <= r < 0.45:
+                raise ValueError(f"fixed_radius {r} m outside [0, 0.45)")
+            grid, name = dataclasses.replace(grid, radius_start=r, radius_end=r), f"{name}_r{r:.3f}"
+        path = CACHE_DIR / (f"{name}_seeds{seeds}.usdc" if seeds > 1 else f"{name}.usdc")
         if not path.is_file():
-            base = ClimbGridConfig()
-            write_terrain_usd(chimney_grid(dataclasses.replace(base, radius_start=r, radius_end=r)), path)
+            write_terrain_usd(chimney_grid(grid), path)
         return path
     if cfg.terrain == "flat":
         return None

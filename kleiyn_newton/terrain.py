@@ -291,7 +291,8 @@ class TerrainGrid:
 @dataclass(frozen=True)
 class ClimbGridConfig:
     """The CGCL curriculum: level k interpolates r and roughness from (r_start, 0) at level 0 to (r_end,
-    roughness_max) at the last level; columns hold the training widths."""
+    roughness_max) at the last level; columns hold the training widths, ``wall_seeds`` times over: each repeat
+    has walls of its own roughness seed (the first keeps the single grid's)."""
 
     levels: int = 10
     widths: tuple[float, ...] = (0.90, 0.95, 1.00, 1.05, 1.10)  # paper: 900 to 1100 mm
@@ -303,23 +304,33 @@ class ClimbGridConfig:
     length: float = 3.5
     spacing: tuple[float, float] = (2.8, 5.0)  # cell pitch in x (across walls) and y (along walls)
     seed: int = 0
+    # Columns per width: one roughness pattern per (level, width) lets a policy learn its few walls by heart.
+    wall_seeds: int = 1
+
+    @property
+    def num_columns(self) -> int:
+        return len(self.widths) * self.wall_seeds
 
     def cell(self, level: int, column: int) -> ChimneyCell:
         t = level / max(1, self.levels - 1)
+        repeat, width = divmod(column, len(self.widths))
         return ChimneyCell(
-            width=self.widths[column],
+            width=self.widths[width],
             radius=self.radius_start + t * (self.radius_end - self.radius_start),
             roughness=t * self.roughness_max,
             roughness_scale=self.roughness_scale,
             length=self.length,
-            seed=self.seed * 100003 + level * len(self.widths) + column,
+            # Repeat j's walls as the single grid's of seed + 1000 j: far from the evaluation chimneys' seeds 0, 1, ...
+            seed=(self.seed + 1000 * repeat) * 100003 + level * len(self.widths) + width,
         )
 
 
 def chimney_grid(cfg: ClimbGridConfig = ClimbGridConfig(), name: str = "climb_grid") -> TerrainGrid:
-    """Columns (widths) along x, levels along y."""
-    cells = [(k, c) for k in range(cfg.levels) for c in range(len(cfg.widths))]
-    return _chimney_table(name, [cfg.cell(k, c) for k, c in cells], cells, cfg.levels, len(cfg.widths), cfg.spacing)
+    """Columns (widths, repeated ``wall_seeds`` times) along x, levels along y."""
+    if cfg.wall_seeds < 1:
+        raise ValueError(f"wall_seeds must be >= 1, got {cfg.wall_seeds}")
+    cells = [(k, c) for k in range(cfg.levels) for c in range(cfg.num_columns)]
+    return _chimney_table(name, [cfg.cell(k, c) for k, c in cells], cells, cfg.levels, cfg.num_columns, cfg.spacing)
 
 
 def chimney_row(cells: list[ChimneyCell], name: str, spacing: float = 2.8) -> TerrainGrid:

@@ -211,6 +211,36 @@ def test_roughness_is_bounded_seeded_and_zero_at_level_zero():
     assert not np.array_equal(rough.vertices, T.chimney_wall(replace(last, seed=last.seed + 1), -1).vertices)
 
 
+def test_wall_seeds_repeat_the_widths_with_walls_of_their_own(tmp_path, monkeypatch):
+    """ClimbGridConfig.wall_seeds: every width once per repeat, the first repeat the single grid's cells; the other
+    repeats have the same width, radius and roughness amplitude but another pattern; env.wall_seeds builds it."""
+    small = dict(levels=2, widths=(0.9, 1.1), length=2.0)
+    single, twice = T.chimney_grid(T.ClimbGridConfig(**small)), T.chimney_grid(T.ClimbGridConfig(**small, wall_seeds=2))
+    assert (twice.num_levels, twice.num_columns) == (2, 4)
+    row = lambda g, key: g.params[key].reshape(2, -1)  # noqa: E731
+    np.testing.assert_allclose(row(twice, "width"), [[0.9, 1.1, 0.9, 1.1]] * 2)
+    for key in ("seed", "roughness", "radius", "width"):
+        np.testing.assert_array_equal(row(twice, key)[:, :2], row(single, key))
+        if key != "seed":
+            np.testing.assert_array_equal(row(twice, key)[:, 2:], row(single, key))
+    assert len(set(twice.params["seed"])) == twice.num_cells
+    cfg = T.ClimbGridConfig(**small, wall_seeds=2)
+    first, other = T.chimney_wall(cfg.cell(1, 0), -1), T.chimney_wall(cfg.cell(1, 2), -1)
+    assert first.vertices.shape == other.vertices.shape and not np.allclose(first.vertices, other.vertices)
+    with pytest.raises(ValueError, match="wall_seeds"):
+        T.chimney_grid(T.ClimbGridConfig(**small, wall_seeds=0))
+    from kleiyn_newton import env as E
+    from kleiyn_newton.assets.terrain import read_cell_table
+    from kleiyn_newton.tasks import make_config
+
+    monkeypatch.setattr(E, "CACHE_DIR", tmp_path)
+    monkeypatch.setattr(E, "ClimbGridConfig", lambda **kw: T.ClimbGridConfig(**small, **kw))  # a small grid, fast
+    t = read_cell_table(E.resolve_terrain(make_config("climb", wall_seeds=2)))
+    assert t.num_columns == 4 and list(t.params["seed"]) == list(twice.params["seed"])
+    with pytest.raises(ValueError, match="repeats the climb_grid"):
+        E.resolve_terrain(make_config("walk", wall_seeds=2))
+
+
 def test_curriculum_grid_levels_and_columns():
     cfg = T.ClimbGridConfig()
     grid = T.chimney_grid(cfg)
