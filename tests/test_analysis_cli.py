@@ -119,6 +119,7 @@ def test_climbing_evaluation_writes_its_figures_table_and_target(runs, walk_run,
     for r in rows:
         assert len(r["success_per_wall_seed"]) == 2
         assert r["success_rate"] == pytest.approx(sum(r["success_per_wall_seed"]) / 2)
+        assert r["max_height_m"] == pytest.approx(sum(r["highest_waist_per_wall_seed_m"]) / 2)
     printed = capsys.readouterr().out
     assert "| 20 | 900 | 0.5 |" in printed and "target (0.90 m at 0.5 m/s" in printed
     assert "success per wall seed |" in printed

@@ -86,10 +86,12 @@ def evaluate(ckpt: Path, args, device: str) -> tuple[list[dict], dict]:
                 cache=CACHE_DIR)
             for k, vz in enumerate(speeds):
                 sel = np.arange(k * args.num_envs, (k + 1) * args.num_envs)
-                per_seed = [float(trace["success"][sel[sel % args.wall_seeds == s]].mean())
+                per_seed = [ev.climb_metrics(trace, sel[sel % args.wall_seeds == s])
                             for s in range(args.wall_seeds)]  # episode i climbs the chimney of seed i % K
                 rows.append({"roughness_m": rough, "wall_width_m": width, "vz_ref_mps": vz,
-                             **ev.climb_metrics(trace, sel), "success_per_wall_seed": per_seed})
+                             **ev.climb_metrics(trace, sel),
+                             "success_per_wall_seed": [m["success_rate"] for m in per_seed],
+                             "highest_waist_per_wall_seed_m": [m["max_height_m"] for m in per_seed]})
             traces[(rough, width)] = (trace, speeds)
             del env
     return rows, traces
