@@ -132,8 +132,9 @@ def test_climbing_evaluation_writes_its_figures_table_and_target(runs, walk_run,
         climb.main(["--checkpoint", str(walk_run), "--num-envs", "1", "--device", "cpu", "--out", str(out)])
     with pytest.raises(UserError, match="env.<field>"):  # the policy's training settings are its own
         climb.main(["--checkpoint", str(runs / "waist"), "--set", "train.algorithm.gamma=0.9"])
-    with pytest.raises(UserError, match="multiple of --wall-seeds"):  # the seeds' shares would differ
-        climb.main(["--checkpoint", str(runs / "waist"), "--num-envs", "3", "--wall-seeds", "2"])
+    for bad in ("2", "0"):  # the seeds' shares would differ; no chimney at all
+        with pytest.raises(UserError, match="positive divisor of --num-envs"):
+            climb.main(["--checkpoint", str(runs / "waist"), "--num-envs", "3", "--wall-seeds", bad])
 
 
 def test_curves_read_a_forked_run_with_its_own_iterations_and_the_action_std(tmp_path):

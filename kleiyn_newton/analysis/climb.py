@@ -50,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "the run's env.terrain_box_tile), not as meshes (the roughness field's smooth bumps)")
     p.add_argument("--wall-seeds", type=int, default=1, metavar="K",
                    help="chimneys per condition, each with its own wall roughness (seeds 0..K-1), the episodes "
-                        "shared alike between them; --num-envs must be a multiple (default: 1)")
+                        "shared alike between them; it must divide --num-envs (default: 1)")
     add_env_overrides_arg(p, "e.g. \"env.randomization.foot_friction=(0.7,0.95)\" for a run trained on other "
                              "friction")
     add_evaluation_args(p, 10.0)
@@ -173,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     check_within("--roughness", args.roughness, T.EVAL_ROUGHNESS_RANGE, "the chimney terrain")
     check_env_overrides(args.set)
     if args.wall_seeds < 1 or args.num_envs % args.wall_seeds:
-        raise UserError(f"--num-envs {args.num_envs} must be a multiple of --wall-seeds {args.wall_seeds}")
+        raise UserError(f"--wall-seeds {args.wall_seeds} must be a positive divisor of --num-envs {args.num_envs}")
     device = load_stack(args.device)
     from kleiyn_newton import evaluation as ev  # noqa: PLC0415
     from kleiyn_newton import training as tr  # noqa: PLC0415
