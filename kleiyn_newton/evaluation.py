@@ -158,18 +158,18 @@ def climb_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, width: fl
                     num_envs: int, duration: float, device: str, seed: int, wall_length: float | None = None,
                     radius: float = 0.0, roughness: float | None = None, disturbances: bool = False,
                     braced_starts: float = 0.0, boxes: bool = False, stochastic: bool = False, torques: bool = False,
-                    wall_seeds: int = 1, cache: Path):
+                    wall_seeds: int = 1, first_wall_seed: int = 0, cache: Path):
     """One evaluation chimney of ``width`` (arc radius ``radius``, wall ``roughness``: chimney_terrain's defaults;
     meshes, or ``boxes`` as in training): ``num_envs`` episodes for every commanded speed, all in parallel (world
     k * num_envs + i runs episode i of speed k), from the floor or, a share ``braced_starts`` of them, braced on the
     walls; ``stochastic``: actions sampled as in training. ``wall_seeds`` > 1: that many chimneys of the same width,
-    each with its own wall roughness (seeds 0, 1, ...), every speed's episodes shared alike between them (episode i
-    on seed i % wall_seeds). Returns (env, runner, trace)."""
+    each with its own wall roughness (seeds first_wall_seed, first_wall_seed + 1, ...), every speed's episodes shared
+    alike between them (episode i on the (i % wall_seeds)-th). Returns (env, runner, trace)."""
     if wall_seeds < 1 or num_envs % wall_seeds:
         raise UserError(f"{num_envs} episodes per condition cannot be shared alike between {wall_seeds} wall seeds")
     n = num_envs * len(speeds)
     terrain = str(chimney_terrain(width, radius=radius, roughness=roughness, length=wall_length,
-                                  seeds=tuple(range(wall_seeds)), cache=cache))
+                                  seeds=tuple(range(first_wall_seed, first_wall_seed + wall_seeds)), cache=cache))
     cfg = eval_config(train_env, num_envs=n, duration=duration, terrain=terrain,
                       commands={"v_z": (min(speeds), max(speeds))}, disturbances=disturbances,
                       braced_starts=braced_starts, boxes=boxes)

@@ -107,7 +107,8 @@ def test_climbing_evaluation_writes_its_figures_table_and_target(runs, walk_run,
     out = tmp_path / "docs"
     assert climb.main(["--checkpoint", str(runs / "waist"), "--wall-width", "0.9", "--vz", "0.3", "0.5",
                        "--roughness", "0", "0.02", "--duration", "0.2", "--num-envs", "2", "--wall-seeds", "2",
-                       "--device", "cpu", "--out", str(out), "--set", "env.randomization.foot_friction=(0.7,0.95)"]) == 0
+                       "--device", "cpu", "--out", str(out),
+                       "--set", "env.randomization.foot_friction=(0.7,0.95)"]) == 0
     for name in ("climb_widths.png", "climb_zt.png", "climb_speeds.png"):
         assert (out / name).stat().st_size > 10_000
     written = json.loads((out / "climb.json").read_text())
@@ -254,19 +255,21 @@ def test_curves_table_means_the_first_and_last_window_within_the_bounds(tmp_path
 
 
 def test_climbing_evaluation_builds_the_training_boxes_when_asked(runs, monkeypatch):
-    """--boxes asks the evaluation for its chimneys as the training's boxes (the walls as tiles), not as meshes."""
+    """--boxes asks the evaluation for its chimneys as the training's boxes (the walls as tiles), not as meshes;
+    --wall-seeds and --first-wall-seed for the chimneys' seeds (default: seed 0 alone)."""
     from kleiyn_newton import evaluation as ev
     from kleiyn_newton import training as tr
 
     built = []
 
-    def record(*args, boxes, roughness, **kwargs):
-        built.append((roughness, boxes))
+    def record(*args, boxes, roughness, wall_seeds, first_wall_seed, **kwargs):
+        built.append((roughness, boxes, wall_seeds, first_wall_seed))
         raise StopIteration  # nothing to simulate: only the request matters
 
     monkeypatch.setattr(ev, "climb_condition", record)
-    for extra, boxes in (([], False), (["--boxes"], True)):
+    for extra, request in (([], (False, 1, 0)), (["--boxes"], (True, 1, 0)),
+                           (["--wall-seeds", "4", "--first-wall-seed", "45"], (False, 4, 45))):
         args = climb.build_parser().parse_args(["--checkpoint", "x", "--roughness", "0.03"] + extra)
         with pytest.raises(StopIteration):
             climb.evaluate(tr.find_checkpoint(runs / "waist"), args, "cpu")
-        assert built.pop() == (0.03, boxes)
+        assert built.pop() == (0.03, *request)

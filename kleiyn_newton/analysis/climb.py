@@ -51,6 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--wall-seeds", type=int, default=1, metavar="K",
                    help="chimneys per condition, each with its own wall roughness (seeds 0..K-1), the episodes "
                         "shared alike between them; it must divide --num-envs (default: 1)")
+    p.add_argument("--first-wall-seed", type=int, default=0, metavar="S",
+                   help="the chimneys' seeds are S..S+K-1 (default: 0, no training wall's; a training cell's seed, "
+                        "e.g. 45 for the last level's 0.90 m one, evaluates on the walls it trained on)")
     add_env_overrides_arg(p, "e.g. \"env.randomization.foot_friction=(0.7,0.95)\" for a run trained on other "
                              "friction")
     add_evaluation_args(p, 10.0)
@@ -83,11 +86,11 @@ def evaluate(ckpt: Path, args, device: str) -> tuple[list[dict], dict]:
             env, _, trace = ev.climb_condition(
                 ckpt, train_env, train_cfg, width, speeds, num_envs=args.num_envs, duration=args.duration,
                 device=device, seed=args.seed, roughness=rough, boxes=args.boxes, wall_seeds=args.wall_seeds,
-                cache=CACHE_DIR)
+                first_wall_seed=args.first_wall_seed, cache=CACHE_DIR)
             for k, vz in enumerate(speeds):
                 sel = np.arange(k * args.num_envs, (k + 1) * args.num_envs)
                 per_seed = [ev.climb_metrics(trace, sel[sel % args.wall_seeds == s])
-                            for s in range(args.wall_seeds)]  # episode i climbs the chimney of seed i % K
+                            for s in range(args.wall_seeds)]  # episode i: the (i % K)-th chimney, seed S + i % K
                 rows.append({"roughness_m": rough, "wall_width_m": width, "vz_ref_mps": vz,
                              **ev.climb_metrics(trace, sel),
                              "success_per_wall_seed": [m["success_rate"] for m in per_seed],
@@ -191,7 +194,8 @@ def main(argv: list[str] | None = None) -> int:
     ev.write_json(out / "climb.json", {"checkpoint": str(ckpt), "episodes_per_condition": args.num_envs,
                                        "duration_s": args.duration, "device": device, "overrides": args.set,
                                        "terrain": "boxes" if args.boxes else "meshes",
-                                       "wall_seeds": args.wall_seeds, "rows": rows})
+                                       "wall_seeds": args.wall_seeds, "first_wall_seed": args.first_wall_seed,
+                                       "rows": rows})
     print(markdown(rows))
     print(PAPER)
     print(target_line(rows))
