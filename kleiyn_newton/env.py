@@ -97,8 +97,10 @@ def resolve_terrain(cfg: EnvConfig) -> Path | None:
                 raise ValueError(f"fixed_radius {r} m outside [0, 0.45)")
             grid, name = dataclasses.replace(grid, radius_start=r, radius_end=r), f"{name}_r{r:.3f}"
         path = CACHE_DIR / (f"{name}_seeds{seeds}.usdc" if seeds > 1 else f"{name}.usdc")
-        if not path.is_file():
-            write_terrain_usd(chimney_grid(grid), path)
+        if not path.is_file():  # each process writes its own file, then renames it (torchrun's ranks race here)
+            part = path.with_suffix(f".{os.getpid()}.usdc")
+            write_terrain_usd(chimney_grid(grid), part)
+            os.replace(part, path)
         return path
     if cfg.terrain == "flat":
         return None

@@ -237,6 +237,7 @@ def test_wall_seeds_repeat_the_widths_with_walls_of_their_own(tmp_path, monkeypa
     monkeypatch.setattr(E, "ClimbGridConfig", lambda **kw: T.ClimbGridConfig(**small, **kw))  # a small grid, fast
     t = read_cell_table(E.resolve_terrain(make_config("climb", wall_seeds=2)))
     assert t.num_columns == 4 and list(t.params["seed"]) == list(twice.params["seed"])
+    assert [f.name for f in tmp_path.iterdir()] == ["terrain_climb_grid_seeds2.usdc"]  # no part file left behind
     with pytest.raises(ValueError, match="repeats the climb_grid"):
         E.resolve_terrain(make_config("walk", wall_seeds=2))
 
