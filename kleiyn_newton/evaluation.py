@@ -124,6 +124,7 @@ def rollout(env, policy, steps: int, recorder=None, torques: bool = False) -> di
     ended = np.full(n, -1)
     fell, success = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
     z0 = b.base_pos.numpy()[:, 2].copy()
+    cell0 = b.cell.numpy().copy()  # the cell of each world's first episode (the one that counts)
     obs = env.get_observations()
     tracking_term = "tracking_velocity" if "tracking_velocity" in env.terms else None
     with torch.inference_mode():
@@ -150,7 +151,7 @@ def rollout(env, policy, steps: int, recorder=None, torques: bool = False) -> di
     for w in np.flatnonzero(ended >= 0):
         alive[ended[w], w] = False
     return {"z": z, "vz": vz, "vx": vx, "vy": vy, "wz": wz, "track": track, "alive": alive, "ended": ended,
-            "fell": fell, "success": success, "z0": z0, "dt": env.step_dt, "tau": tau,
+            "fell": fell, "success": success, "z0": z0, "cell0": cell0, "dt": env.step_dt, "tau": tau,
             "success_height": getattr(env.cfg, "success_height", math.inf)}
 
 
@@ -164,7 +165,7 @@ def climb_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, width: fl
     k * num_envs + i runs episode i of speed k), from the floor or, a share ``braced_starts`` of them, braced on the
     walls; ``stochastic``: actions sampled as in training. ``wall_seeds`` > 1: that many chimneys of the same width,
     each with its own wall roughness (seeds first_wall_seed, first_wall_seed + 1, ...), every speed's episodes shared
-    alike between them (episode i on the (i % wall_seeds)-th). Returns (env, runner, trace)."""
+    alike between them (trace["cell0"]: each episode's chimney). Returns (env, runner, trace)."""
     if wall_seeds < 1 or num_envs % wall_seeds:
         raise UserError(f"{num_envs} episodes per condition cannot be shared alike between {wall_seeds} wall seeds")
     n = num_envs * len(speeds)
