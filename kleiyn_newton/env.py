@@ -84,7 +84,7 @@ CACHE_DIR = Path(os.environ.get("KLEIYN_CACHE", Path.home() / ".cache" / "kleiyn
 def resolve_terrain(cfg: EnvConfig) -> Path | None:
     """The terrain USD of a config: a committed terrain by name, "flat", a path, or a chimney grid generated once
     into the cache: with a fixed junction radius r (``fixed_radius``), or with ``wall_seeds`` columns per width."""
-    seeds = int(getattr(cfg, "wall_seeds", 1))
+    seeds = int(cfg.wall_seeds)
     if seeds < 1:
         raise ValueError(f"wall_seeds must be >= 1, got {seeds}")
     if seeds > 1 and cfg.fixed_radius is None and cfg.terrain != "climb_grid":
