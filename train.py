@@ -2,9 +2,10 @@
 """Train KLEIYN with PPO (rsl-rl) on Newton: ``python train.py --task climb`` (or ``walk``).
 
 Runs write to LOGDIR/TASK/RUN_NAME: TensorBoard events, model_<iteration>.pt checkpoints (every --save-interval
-iterations, at the end, and on Ctrl-C; written atomically) and config.json (the resolved configuration). Any field
-of the environment or training configuration can be overridden: --set env.curriculum.mode=schedule
-train.algorithm.learning_rate=3e-4 env.rewards.tracking_velocity=2.0 ...
+iterations, at the end, on Ctrl-C and after the iteration in which SIGTERM came (exit status 143); written
+atomically) and config.json (the resolved configuration). Any field of the environment or training configuration can
+be overridden: --set env.curriculum.mode=schedule train.algorithm.learning_rate=3e-4 env.rewards.tracking_velocity=2.0
+...
 
 Multi-GPU: torchrun --nproc_per_node=K train.py --task climb (each rank its own GPU, worlds and seed; rsl-rl
 synchronises gradients and normalisers; rank 0 logs and saves). With --device cpu the K processes synchronise over
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -134,18 +136,24 @@ def main(argv: list[str] | None = None) -> int:
     iterations = int(train_cfg["max_iterations"])
     print(f"training {iterations} iterations into {run_dir} (TensorBoard: tensorboard --logdir {run_dir})",
           flush=True)
+    # SIGTERM (a job scheduler's or kill's stop; SIGINT is ignored in background jobs) ends the run after the
+    # current iteration, with a checkpoint, instead of killing it between two saves.
+    previous = signal.signal(signal.SIGTERM, lambda *_: setattr(runner, "stop_requested", True))
     try:
         # Random episode lengths on resume too: the rebuilt env starts every world at once, and worlds in step
         # would finish their episodes together (no episode statistics for 20 s, then only the falls).
         runner.learn(num_learning_iterations=iterations, init_at_random_ep_len=True)
-    except (KeyboardInterrupt, tr.TimeLimitReached) as stop:
+    except (KeyboardInterrupt, tr.TimeLimitReached, tr.Terminated) as stop:
+        why, code = {tr.TimeLimitReached: ("time limit reached", 0), tr.Terminated: ("terminated (SIGTERM)", 143)}.get(
+            type(stop), ("interrupted", 130))
         if rank == 0:
             path = run_dir / f"model_{runner.current_learning_iteration}.pt"
             runner.save(str(path))
             runner.logger.stop_logging_writer()  # flush the TensorBoard events
-            why = "time limit reached" if isinstance(stop, tr.TimeLimitReached) else "interrupted"
             print(f"\n{why}: saved {path} (continue with --resume {run_dir})", flush=True)
-        return 0 if isinstance(stop, tr.TimeLimitReached) else 130
+        return code
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     if rank == 0:
         print(f"done: {run_dir / f'model_{runner.current_learning_iteration}.pt'}", flush=True)
     return 0

@@ -358,6 +358,12 @@ class TimeLimitReached(Exception):
     """Raised after the iteration that passes the runner's deadline (train.py --time-limit)."""
 
 
+class Terminated(Exception):
+    """Raised after the iteration in which the process was asked to stop (``Runner.stop_requested``: train.py sets it
+    on SIGTERM, a job scheduler's or ``kill``'s stop), so that the run ends on an iteration boundary with a
+    checkpoint, as at its time limit."""
+
+
 class Runner(OnPolicyRunner):
     """rsl-rl's OnPolicyRunner with atomic checkpoint writes, checkpoints that carry the run's configuration, and a
     one-line console summary per iteration (``verbose`` keeps rsl-rl's full block)."""
@@ -371,6 +377,7 @@ class Runner(OnPolicyRunner):
         self.meta = meta
         self.verbose = verbose
         self.deadline = deadline  # time.time() after which learn() stops (TimeLimitReached) after logging
+        self.stop_requested = False  # set from a signal handler: learn() stops (Terminated) after logging
         self._wrap_logger()
 
     def _configure_multi_gpu(self) -> None:
@@ -431,21 +438,24 @@ class Runner(OnPolicyRunner):
                 print(summary, flush=True)
             # After this iteration's update: the next rollout and update run under the next iteration's cap.
             cap_action_std(runner.alg.get_policy(), runner.std_cap_schedule, kw["it"] + 1)
-            if runner.deadline is not None and runner._past_deadline():
+            past_deadline, stop = runner._stop_flags()
+            if stop:
+                raise Terminated
+            if past_deadline:
                 raise TimeLimitReached
 
         logger.log = log
         self._t0 = time.time()
 
-    def _past_deadline(self) -> bool:
-        """Under torchrun every rank must stop at the same iteration (or the next gradient all-reduce hangs): the
-        ranks agree on the latest clock."""
-        over = time.time() > self.deadline
+    def _stop_flags(self) -> tuple[bool, bool]:
+        """(past the deadline, stop requested). Under torchrun every rank must stop at the same iteration (or the next
+        gradient all-reduce hangs): the ranks agree on the latest clock and on any rank's request."""
+        flags = [self.deadline is not None and time.time() > self.deadline, self.stop_requested]
         if self.is_distributed:
-            flag = torch.tensor([float(over)], device=self.device)
-            torch.distributed.all_reduce(flag, op=torch.distributed.ReduceOp.MAX)
-            over = bool(flag.item() > 0)
-        return over
+            shared = torch.tensor([float(f) for f in flags], device=self.device)
+            torch.distributed.all_reduce(shared, op=torch.distributed.ReduceOp.MAX)
+            flags = [bool(f > 0) for f in shared.tolist()]
+        return flags[0], flags[1]
 
     def _summary(self, kw: dict) -> str:
         """Before rsl-rl clears its per-iteration buffers: iteration, throughput, reward and the task's metrics."""

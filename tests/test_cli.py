@@ -308,3 +308,28 @@ def test_torchrun_ranks_train_their_own_worlds_in_step_and_only_rank_0_writes(tm
     assert sorted(p.name for p in run.glob("model_*.pt")) == ["model_0.pt", "model_1.pt"]
     assert len(list(run.glob("events.out.tfevents.*"))) == 1  # one writer: rank 0's
     assert sum(line.startswith("it ") for line in proc.stdout.splitlines()) == 2  # rank 0's summary lines only
+
+
+def test_sigterm_ends_the_run_after_an_iteration_with_a_resumable_checkpoint(tmp_path):
+    """A job scheduler's stop (SIGTERM) is not a kill between two saves: the run finishes its iteration, saves it
+    and exits with 143 (128 + SIGTERM), and --resume continues from there."""
+    import signal
+
+    proc = subprocess.Popen([sys.executable, str(REPO / "train.py"), "--task", "climb", "--num-envs", "4",
+                             "--max-iterations", "1000", "--save-interval", "1000", "--device", "cpu",
+                             "--logdir", str(tmp_path), "--run-name", "r", "--set", "env.episode_length_s=0.4"],
+                            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    out = []
+    for line in proc.stdout:  # after the second iteration's line: the run is between saves (model_0's and none)
+        out.append(line)
+        if line.startswith("it     2/"):
+            proc.send_signal(signal.SIGTERM)
+            break
+    out.append(proc.communicate(timeout=300)[0])
+    assert proc.returncode == 143, "".join(out)
+    saved = sorted(tmp_path.glob("climb/r/model_*.pt"), key=lambda p: int(p.stem.split("_")[1]))
+    # model_0 (the save interval's, after iteration 0) and the stopping iteration's (the second's, as the signal
+    # can come before its line's check, or a later one's), which no save interval would have written
+    assert saved[0].name == "model_0.pt" and 1 <= int(saved[-1].stem.split("_")[1]) < 1000, saved
+    assert torch.load(saved[-1], weights_only=False)["iter"] == int(saved[-1].stem.split("_")[1])
+    assert f"terminated (SIGTERM): saved {saved[-1]}" in "".join(out)
