@@ -312,7 +312,7 @@ def test_torchrun_ranks_train_their_own_worlds_in_step_and_only_rank_0_writes(tm
 
 def test_sigterm_ends_the_run_after_an_iteration_with_a_resumable_checkpoint(tmp_path):
     """A job scheduler's stop (SIGTERM) is not a kill between two saves: the run finishes its iteration, saves it
-    and exits with 143 (128 + SIGTERM), and --resume continues from there."""
+    as the time limit does (a checkpoint --resume reads: the time-limit test above) and exits with 143."""
     import signal
 
     proc = subprocess.Popen([sys.executable, str(REPO / "train.py"), "--task", "climb", "--num-envs", "4",
@@ -320,7 +320,7 @@ def test_sigterm_ends_the_run_after_an_iteration_with_a_resumable_checkpoint(tmp
                              "--logdir", str(tmp_path), "--run-name", "r", "--set", "env.episode_length_s=0.4"],
                             cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     out = []
-    for line in proc.stdout:  # after the second iteration's line: the run is between saves (model_0's and none)
+    for line in proc.stdout:  # at the second iteration's line: the only save so far is the interval's model_0
         out.append(line)
         if line.startswith("it     2/"):
             proc.send_signal(signal.SIGTERM)
