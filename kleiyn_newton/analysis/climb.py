@@ -89,8 +89,8 @@ def evaluate(ckpt: Path, args, device: str) -> tuple[list[dict], dict]:
                 first_wall_seed=args.first_wall_seed, cache=CACHE_DIR)
             for k, vz in enumerate(speeds):
                 sel = np.arange(k * args.num_envs, (k + 1) * args.num_envs)
-                chimney = env.table.column[trace["cell0"][sel]]  # the k-th chimney has seed S + k
-                per_seed = [ev.climb_metrics(trace, sel[chimney == k]) for k in range(args.wall_seeds)]
+                chimney = env.table.column[trace["cell0"][sel]]  # chimney c has seed S + c
+                per_seed = [ev.climb_metrics(trace, sel[chimney == c]) for c in range(args.wall_seeds)]
                 rows.append({"roughness_m": rough, "wall_width_m": width, "vz_ref_mps": vz,
                              **ev.climb_metrics(trace, sel),
                              "success_per_wall_seed": [m["success_rate"] for m in per_seed],
