@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -313,8 +314,6 @@ def test_torchrun_ranks_train_their_own_worlds_in_step_and_only_rank_0_writes(tm
 def test_sigterm_ends_the_run_after_an_iteration_with_a_resumable_checkpoint(tmp_path):
     """A job scheduler's stop (SIGTERM) is not a kill between two saves: the run finishes its iteration, saves it
     as the time limit does (a checkpoint --resume reads: the time-limit test above) and exits with 143."""
-    import signal
-
     proc = subprocess.Popen([sys.executable, str(REPO / "train.py"), "--task", "climb", "--num-envs", "4",
                              "--max-iterations", "1000", "--save-interval", "1000", "--device", "cpu",
                              "--logdir", str(tmp_path), "--run-name", "r", "--set", "env.episode_length_s=0.4"],
