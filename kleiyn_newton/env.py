@@ -34,7 +34,8 @@ from kleiyn_newton.kernels import rewards as kw
 from kleiyn_newton.kernels import state as ks
 from kleiyn_newton.tasks import EnvConfig, make_config
 from kleiyn_newton.terrain import (
-    BOX_ARC_SEGMENTS, ChimneyCell, ClimbGridConfig, TerrainGrid, WalkGridConfig, box_poses, cell_boxes, chimney_grid,
+    BOX_ARC_SEGMENTS, EVAL_WIDTH_RANGE, ChimneyCell, ClimbGridConfig, TerrainGrid, WalkGridConfig, box_poses,
+    cell_boxes, chimney_grid,
 )
 from kleiyn_newton.world import RobotIndex, World
 
@@ -83,14 +84,23 @@ CACHE_DIR = Path(os.environ.get("KLEIYN_CACHE", Path.home() / ".cache" / "kleiyn
 
 def resolve_terrain(cfg: EnvConfig) -> Path | None:
     """The terrain USD of a config: a committed terrain by name, "flat", a path, or a chimney grid generated once
-    into the cache: with a fixed junction radius r (``fixed_radius``), or with ``wall_seeds`` columns per width."""
+    into the cache: with a fixed junction radius r (``fixed_radius``), with ``wall_seeds`` columns per width, or with
+    other widths (``wall_widths``)."""
     seeds = int(cfg.wall_seeds)
     if seeds < 1:
         raise ValueError(f"wall_seeds must be >= 1, got {seeds}")
-    if seeds > 1 and cfg.fixed_radius is None and cfg.terrain != "climb_grid":
-        raise ValueError(f"wall_seeds {seeds} repeats the climb_grid's columns; terrain {cfg.terrain!r} has none")
-    if cfg.fixed_radius is not None or seeds > 1:
+    widths = None if cfg.wall_widths is None else tuple(float(w) for w in cfg.wall_widths)
+    if widths is not None and (not widths or not all(EVAL_WIDTH_RANGE[0] <= w <= EVAL_WIDTH_RANGE[1] for w in widths)):
+        raise ValueError(f"wall_widths {cfg.wall_widths}: one or more widths, each in [{EVAL_WIDTH_RANGE[0]}, "
+                         f"{EVAL_WIDTH_RANGE[1]}] m")
+    grown = seeds > 1 or widths is not None
+    if grown and cfg.fixed_radius is None and cfg.terrain != "climb_grid":
+        raise ValueError(f"wall_seeds and wall_widths shape the climb_grid; terrain {cfg.terrain!r} is none")
+    if cfg.fixed_radius is not None or grown:
         grid, name = ClimbGridConfig(wall_seeds=seeds), "terrain_climb_grid"
+        if widths is not None:
+            grid = dataclasses.replace(grid, widths=widths)
+            name += "_w" + "-".join(f"{w:.3f}" for w in widths)
         if cfg.fixed_radius is not None:
             r = float(cfg.fixed_radius)
             if not 0.0 <= r < 0.45:

@@ -68,7 +68,7 @@ def eval_config(train_cfg: EnvConfig, *, num_envs: int, duration: float, terrain
     cfg.episode_length_s = duration
     cfg.terrain = terrain
     cfg.fixed_radius = None
-    cfg.wall_seeds = 1  # the chimney's own seeds (chimney_terrain), not the training grid's
+    cfg.wall_seeds, cfg.wall_widths = 1, None  # the chimney's own seeds and width, not the training grid's
     # The walls as specified, roughness included, whatever the policy was trained on; ``boxes``: as the training's
     # box approximation (its arc slabs and wall tiles), to tell what the policy learnt from the approximation.
     cfg.terrain_boxes = boxes

@@ -247,10 +247,11 @@ def test_evaluation_uses_the_specified_walls_whatever_the_training_terrain(tmp_p
     from kleiyn_newton.evaluation import eval_config
     from kleiyn_newton.tasks import make_config
 
-    trained_on = make_config("climb", terrain_boxes=True, fixed_radius=0.26, braced_start_share=0.25, wall_seeds=4)
+    trained_on = make_config("climb", terrain_boxes=True, fixed_radius=0.26, braced_start_share=0.25, wall_seeds=4,
+                             wall_widths=(0.8, 0.9))
     cfg = eval_config(trained_on, num_envs=3, duration=4.0, terrain="/tmp/cell.usdc", commands={"vz": (0.5, 0.5)})
     assert not cfg.terrain_boxes and cfg.fixed_radius is None and cfg.terrain == "/tmp/cell.usdc"
-    assert cfg.wall_seeds == 1  # the chimney's own cells, not the training grid's repeats
+    assert cfg.wall_seeds == 1 and cfg.wall_widths is None  # the chimney's own cells, not the training grid's
     # climbs from the floor, whatever share of braced starts the policy trained with, unless asked (--braced-starts)
     assert cfg.braced_start_share == 0.0
     assert eval_config(trained_on, num_envs=3, duration=4.0, terrain="/tmp/cell.usdc", commands={"vz": (0.5, 0.5)},

@@ -238,8 +238,26 @@ def test_wall_seeds_repeat_the_widths_with_walls_of_their_own(tmp_path, monkeypa
     t = read_cell_table(E.resolve_terrain(make_config("climb", wall_seeds=2)))
     assert t.num_columns == 4 and list(t.params["seed"]) == list(twice.params["seed"])
     assert [f.name for f in tmp_path.iterdir()] == ["terrain_climb_grid_seeds2.usdc"]  # no part file left behind
-    with pytest.raises(ValueError, match="repeats the climb_grid"):
+    with pytest.raises(ValueError, match="shape the climb_grid"):
         E.resolve_terrain(make_config("walk", wall_seeds=2))
+
+
+def test_wall_widths_build_the_climb_grid_with_other_chimneys(tmp_path, monkeypatch):
+    """env.wall_widths: the grid's columns are those widths (with wall_seeds: each repeated), in a cache file of
+    their own; widths outside the chimneys' range are refused."""
+    from kleiyn_newton import env as E
+    from kleiyn_newton.assets.terrain import read_cell_table
+    from kleiyn_newton.tasks import make_config
+
+    monkeypatch.setattr(E, "CACHE_DIR", tmp_path)
+    monkeypatch.setattr(E, "ClimbGridConfig", lambda **kw: T.ClimbGridConfig(levels=2, length=2.0, **kw))
+    t = read_cell_table(E.resolve_terrain(make_config("climb", wall_widths=(0.8, 0.85, 1.1), wall_seeds=2)))
+    assert (t.num_levels, t.num_columns) == (2, 6)
+    np.testing.assert_allclose(t.params["width"].reshape(2, -1), [[0.8, 0.85, 1.1] * 2] * 2)
+    assert [f.name for f in tmp_path.iterdir()] == ["terrain_climb_grid_w0.800-0.850-1.100_seeds2.usdc"]
+    for bad in ((), (0.5, 0.9)):
+        with pytest.raises(ValueError, match="wall_widths"):
+            E.resolve_terrain(make_config("climb", wall_widths=bad))
 
 
 def test_curriculum_grid_levels_and_columns():

@@ -75,6 +75,9 @@ class EnvConfig:
     terrain: str = "climb_grid"  # a committed terrain (climb_grid, climb_eval, walk_grid), "flat", or a USD path
     fixed_radius: float | None = None  # build a one-level chimney grid with this junction radius r (r ablation)
     wall_seeds: int = 1  # > 1: the climb grid with each width that many times, each with walls of its own roughness
+    # The climb grid's chimney widths [m] (None: terrain.ClimbGridConfig's, the paper's 0.90-1.10 m); e.g. adding
+    # 0.80 and 0.85 m trains narrower gaps than a rough 0.90 m wall's narrowest (docs/training.md).
+    wall_widths: tuple[float, ...] | None = None
     # A chimney terrain's cells as per-world boxes (terrain.cell_boxes; MuJoCo's own collision) instead of its meshes:
     # each world holds its own cell, moved and resized when the world changes cell. terrain_box_tile > 0 [m] splits
     # the wall faces into tiles of about that size that carry the roughness (piecewise constant; the arcs stay
