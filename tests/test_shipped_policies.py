@@ -18,7 +18,7 @@ from kleiyn_newton import training as tr
 
 ROOT = Path(__file__).resolve().parents[1]
 WALK_RUN = ROOT / "checkpoints" / "walk" / "lowstd_ramp"
-CLIMB_RUN = ROOT / "checkpoints" / "climb" / "grip_levels"
+CLIMB_RUN = ROOT / "checkpoints" / "climb" / "grip_seeds32"
 
 
 def forward_displacement(run: Path, v_x: float, seconds: float, device: str) -> tuple[float, float, bool]:
