@@ -35,7 +35,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default=None, help="cuda, cuda:N or cpu (default: cuda if available, else cpu)")
     p.add_argument("--max-iterations", type=int, default=None, help="PPO iterations to run (default: 1500)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: 0; +rank under torchrun)")
-    p.add_argument("--no-waist", action="store_true", help="the locked-waist robot (the paper's ablation)")
+    p.add_argument("--no-waist", action="store_true",
+                   help="the locked-waist robot (the paper's ablation); with --resume of a waist run, that policy "
+                        "with its waist action dropped (the other joints act as before)")
     p.add_argument("--fixed-r", type=float, default=None, metavar="R",
                    help="CGCL ablation: train on chimneys whose junction radius stays R metres")
     p.add_argument("--resume", default=None, metavar="PATH",

@@ -338,6 +338,46 @@ def check_compatible(data: dict, env, path: Path) -> None:
             )
 
 
+def actor_output_keys(actor_state: dict) -> list[str]:
+    """The actor's per-action tensors: its last layer's weight and bias (the highest-numbered ``mlp.N``) and the
+    action distribution's parameters (its std)."""
+    layers = [k for k in actor_state if k.startswith("mlp.") and k.endswith(".weight")]
+    if not layers:
+        raise UserError("the checkpoint's actor has no mlp layers")
+    last = max(layers, key=lambda k: int(k.split(".")[1])).rsplit(".", 1)[0]
+    return [f"{last}.weight", f"{last}.bias"] + [k for k in actor_state if k.startswith("distribution.")]
+
+
+def drop_locked_actions(data: dict, spec_joint_dof: tuple[int, ...]) -> dict:
+    """A checkpoint of the 13-joint robot for the variant that locks some of them (train.py --resume RUN --no-waist):
+    the actor's action outputs of the locked joints, their std and their Adam moments dropped, the others reordered
+    to the variant's joint order (``RobotIndex.spec_joint_dof``: each spec slot's joint, -1 where locked), so that
+    every remaining joint acts as before. Observations keep the spec's 13-slot layout in both variants (a locked
+    slot reads zero), so the inputs and the critic are unchanged. Returns a new dict; ``data`` is left as it is."""
+    actor = data["actor_state_dict"]
+    keys = actor_output_keys(actor)
+    full = int(actor[keys[1]].numel())
+    if full != len(spec_joint_dof):
+        raise UserError(f"the checkpoint's actor has {full} actions, the robot spec {len(spec_joint_dof)} joints")
+    kept = sorted((d, s) for s, d in enumerate(spec_joint_dof) if d >= 0)
+    rows = torch.tensor([s for _, s in kept])
+    out = copy.copy(data)
+    out["actor_state_dict"] = {k: (v.index_select(0, rows) if k in keys else v) for k, v in actor.items()}
+    if "optimizer_state_dict" in data:
+        opt = copy.deepcopy(data["optimizer_state_dict"])
+        shapes = {tuple(actor[k].shape) for k in keys}
+        sliced = 0
+        for state in opt["state"].values():
+            for name, v in state.items():
+                if torch.is_tensor(v) and v.ndim >= 1 and tuple(v.shape) in shapes:
+                    state[name] = v.index_select(0, rows)
+                    sliced += 1
+        if sliced != 2 * len(keys):  # Adam: exp_avg and exp_avg_sq per per-action tensor
+            raise UserError(f"cannot tell the actor's per-action tensors in the optimiser state ({sliced} matched)")
+        out["optimizer_state_dict"] = opt
+    return out
+
+
 def drop_empty_episode_means(step_logs: list[dict]) -> None:
     """In place, once per iteration: remove the episode means of the steps at which no world had yet finished an
     episode (the env's EPISODES_LOGGED count is 0), and the count itself, so that rsl-rl averages real episodes
@@ -410,6 +450,13 @@ class Runner(OnPolicyRunner):
         """Actor, critic, normalisers, optimiser and iteration count; training resumes at the next iteration."""
         data = read_checkpoint(path)
         check_compatible(data, self.env, path)
+        actions = int(data["actor_state_dict"][actor_output_keys(data["actor_state_dict"])[1]].numel())
+        if actions != self.env.num_actions:
+            if actions < self.env.num_actions or self.env.index.waist:
+                raise UserError(f"checkpoint {path} acts on {actions} joints, this robot has {self.env.num_actions}")
+            data = drop_locked_actions(data, self.env.index.spec_joint_dof)
+            print(f"note: {path} was trained with the waist; its waist action is dropped for the locked waist",
+                  flush=True)
         self.alg.load(data, None, True)
         if "env_state" in data and not self.env.load_state_dict(data["env_state"]):
             print(f"note: {path} was trained with another world count; curriculum levels start afresh", flush=True)

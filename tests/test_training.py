@@ -140,3 +140,58 @@ def test_find_checkpoint_picks_the_latest(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(UserError, match="no checkpoint"):
         tr.find_checkpoint(tmp_path / "empty")
+
+
+def test_a_waist_checkpoint_resumed_without_the_waist_keeps_every_other_joints_action():
+    """drop_locked_actions against the full network itself: the locked-waist actor's outputs are the 13-joint
+    actor's with the waist's entry removed, for the same (13-slot) observations, and the Adam moments of the kept
+    rows are the full ones' rows."""
+    import numpy as np
+    import torch
+
+    torch.manual_seed(0)
+    obs, hidden, joints, waist = 33, (16, 8), 13, 6  # the spec's joint order: waist is slot 6
+
+    def mlp(outputs):
+        sizes = (obs, *hidden)
+        layers = []
+        for a, b in zip(sizes[:-1], sizes[1:]):
+            layers += [torch.nn.Linear(a, b), torch.nn.ELU()]
+        return torch.nn.Sequential(*layers, torch.nn.Linear(sizes[-1], outputs))
+
+    full = mlp(joints)
+    std = torch.nn.Parameter(torch.rand(joints) + 0.1)
+    critic = torch.nn.Linear(obs + 58, 1)
+    params = [*full.parameters(), std, *critic.parameters()]
+    opt = torch.optim.Adam(params, lr=1e-3)
+    x = torch.randn(5, obs)
+    (full(x).square().sum() + std.sum() + critic(torch.randn(5, obs + 58)).sum()).backward()
+    opt.step()
+    actor_state = {f"mlp.{k}": v for k, v in full.state_dict().items()}
+    actor_state["distribution.std_param"] = std.detach().clone()
+    actor_state["obs_normalizer._mean"] = torch.zeros(1, obs)
+    data = {"actor_state_dict": actor_state, "critic_state_dict": critic.state_dict(),
+            "optimizer_state_dict": opt.state_dict(), "iter": 7}
+    locked = tuple(range(waist)) + (-1,) + tuple(range(waist, joints - 1))  # RobotIndex.spec_joint_dof, no waist
+
+    out = tr.drop_locked_actions(data, locked)
+
+    small = mlp(joints - 1)
+    small.load_state_dict({k[4:]: v for k, v in out["actor_state_dict"].items() if k.startswith("mlp.")})
+    with torch.no_grad():
+        expected = np.delete(full(x).numpy(), waist, axis=1)
+        np.testing.assert_allclose(small(x).numpy(), expected, rtol=1e-6, atol=1e-7)
+    np.testing.assert_array_equal(out["actor_state_dict"]["distribution.std_param"].numpy(),
+                                  np.delete(std.detach().numpy(), waist))
+    assert out["actor_state_dict"]["obs_normalizer._mean"].shape == (1, obs)  # inputs unchanged
+    assert out["critic_state_dict"] is data["critic_state_dict"]
+    last_w, last_b = len(params) - 5, len(params) - 4  # the actor's last layer, then std, then the critic's two
+    for i, shape in ((last_w, (joints - 1, hidden[-1])), (last_b, (joints - 1,)), (last_b + 1, (joints - 1,))):
+        for moment in ("exp_avg", "exp_avg_sq"):
+            got = out["optimizer_state_dict"]["state"][i][moment]
+            assert tuple(got.shape) == shape
+            np.testing.assert_array_equal(got.numpy(), np.delete(data["optimizer_state_dict"]["state"][i][moment]
+                                                                 .numpy(), waist, axis=0))
+    assert data["actor_state_dict"]["distribution.std_param"].shape == (joints,)  # the input is left as it was
+    with pytest.raises(UserError, match="actions"):
+        tr.drop_locked_actions(data, locked[:-1])
