@@ -256,7 +256,8 @@ def test_curves_table_means_the_first_and_last_window_within_the_bounds(tmp_path
 
 def test_climbing_evaluation_builds_the_training_boxes_when_asked(runs, monkeypatch):
     """--boxes asks the evaluation for its chimneys as the training's boxes (the walls as tiles), not as meshes;
-    --wall-seeds and --first-wall-seed for the chimneys' seeds (default: seed 0 alone)."""
+    --wall-seeds and --first-wall-seed for the chimneys' seeds (default: seed 0 alone); in analysis.climb and in
+    analysis.waist."""
     from kleiyn_newton import evaluation as ev
     from kleiyn_newton import training as tr
 
@@ -273,3 +274,7 @@ def test_climbing_evaluation_builds_the_training_boxes_when_asked(runs, monkeypa
         with pytest.raises(StopIteration):
             climb.evaluate(tr.find_checkpoint(runs / "waist"), args, "cpu")
         assert built.pop() == (0.03, *request)
+        args = waist.build_parser().parse_args(["--waist", "x", "--no-waist", "y", "--roughness", "0.03"] + extra)
+        with pytest.raises(StopIteration):
+            waist.evaluate({"waist": tr.find_checkpoint(runs / "waist")}, args, "cpu")
+        assert built.pop() == (0.03, *request)  # the waist ablation's chimneys alike

@@ -35,6 +35,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--wall-width", type=float, nargs="+", default=[0.80, 0.90, 1.00, 1.10], metavar="W")
     p.add_argument("--vz", type=float, nargs="+", default=[0.2, 0.3, 0.4, 0.5])
     p.add_argument("--vz-trace", type=float, default=0.4, help="speed of the v_z(t) comparison (default: 0.4)")
+    p.add_argument("--roughness", type=float, default=None, metavar="R",
+                   help="wall roughness amplitude [m] (default: the last training level's)")
+    p.add_argument("--boxes", action="store_true",
+                   help="the chimneys as the training's boxes (the roughness as tiles), not as meshes")
+    p.add_argument("--wall-seeds", type=int, default=1, metavar="K",
+                   help="chimneys per condition, each with its own wall roughness, the episodes shared alike "
+                        "between them; it must divide --num-envs (default: 1)")
+    p.add_argument("--first-wall-seed", type=int, default=0, metavar="S",
+                   help="the chimneys' seeds are S..S+K-1 (default: 0)")
     add_evaluation_args(p, 5.0, "seconds per episode (paper: 5)")
     return p
 
@@ -54,7 +63,8 @@ def evaluate(ckpts: dict[str, Path], args, device: str) -> tuple[list[dict], dic
         for width in args.wall_width:
             env, _, trace = ev.climb_condition(
                 ckpt, train_env, train_cfg, width, args.vz, num_envs=args.num_envs, duration=args.duration,
-                device=device, seed=args.seed, torques=True, cache=CACHE_DIR)
+                device=device, seed=args.seed, torques=True, cache=CACHE_DIR, roughness=args.roughness,
+                boxes=args.boxes, wall_seeds=args.wall_seeds, first_wall_seed=args.first_wall_seed)
             for k, vz in enumerate(args.vz):
                 sel = np.arange(k * args.num_envs, (k + 1) * args.num_envs)
                 tau = ev.torque_stats(trace, sel)
@@ -161,7 +171,9 @@ def main(argv: list[str] | None = None) -> int:
             plot_torques(rows, args.wall_width, out / "waist_torques.png")]
     ev.write_json(out / "waist.json", {"checkpoints": {k: str(v) for k, v in ckpts.items()},
                                        "episodes_per_condition": args.num_envs, "duration_s": args.duration,
-                                       "device": device, "rows": rows})
+                                       "device": device, "roughness_m": args.roughness,
+                                       "terrain": "boxes" if args.boxes else "meshes", "wall_seeds": args.wall_seeds,
+                                       "first_wall_seed": args.first_wall_seed, "rows": rows})
     print(markdown(rows, args.wall_width, args.vz))
     print(PAPER)
     print("wrote " + ", ".join(str(f) for f in figs) + f", {out / 'waist.json'}")
