@@ -94,6 +94,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.seed is not None:
         env_cfg.seed = args.seed
     if args.no_waist:
+        if resume_ckpt is not None and env_cfg.waist and args.run_name is None:
+            # Its checkpoints and config would go into the waist run's own directory.
+            raise UserError(f"--resume {resume_ckpt} --no-waist makes a locked-waist run of a waist run: "
+                            "give it its own --run-name")
         env_cfg.waist = False
     if args.fixed_r is not None:
         env_cfg.fixed_radius = args.fixed_r

@@ -212,6 +212,11 @@ def test_bad_input_gets_one_line_errors(trained, tmp_path):
     else:
         _one_line_error(_cli("play.py", "--checkpoint", str(run), "--boxes"), "--boxes")
     _one_line_error(_cli("train.py", "--resume", str(tmp_path / "missing")), "not found")
+    if task == "climb":
+        # Locking a waist run's waist makes another run: it may not write into the waist run's directory.
+        before = (run / "config.json").read_text()
+        _one_line_error(_cli("train.py", "--resume", str(run), "--no-waist", "--device", "cpu"), "--run-name")
+        assert (run / "config.json").read_text() == before
     if task == "walk":
         # A walking policy (35 actor inputs) cannot drive the climbing task (33): refused before any rollout.
         other = tmp_path / "mismatch"
