@@ -49,6 +49,20 @@ def check_env_overrides(items: list[str]) -> None:
         raise UserError("--set takes env.<field>=VALUE items (the policy's train.* settings are fixed)")
 
 
+def add_wall_args(p: argparse.ArgumentParser) -> None:
+    """The evaluation chimneys' surface, shared by the analysis commands that climb (analysis.climb, analysis.waist):
+    --boxes, --wall-seeds K and --first-wall-seed S, passed on to ``evaluation.climb_condition``."""
+    p.add_argument("--boxes", action="store_true",
+                   help="the chimneys as the training's boxes (the walls' roughness as steps between tiles of "
+                        "the run's env.terrain_box_tile), not as meshes (the roughness field's smooth bumps)")
+    p.add_argument("--wall-seeds", type=int, default=1, metavar="K",
+                   help="chimneys per condition, each with its own wall roughness (seeds 0..K-1), the episodes "
+                        "shared alike between them; it must divide --num-envs (default: 1)")
+    p.add_argument("--first-wall-seed", type=int, default=0, metavar="S",
+                   help="the chimneys' seeds are S..S+K-1 (default: 0, no training wall's; a training cell's seed, "
+                        "e.g. 45 for the last level's 0.90 m one, evaluates on the walls it trained on)")
+
+
 def add_evaluation_args(p: argparse.ArgumentParser, duration: float, duration_help: str | None = None) -> None:
     """The options every analysis command that evaluates policies shares: episode length, episodes per condition,
     device, seed and output directory (check them with ``check_evaluation_args``)."""

@@ -348,6 +348,11 @@ def actor_output_keys(actor_state: dict) -> list[str]:
     return [f"{last}.weight", f"{last}.bias"] + [k for k in actor_state if k.startswith("distribution.")]
 
 
+def checkpoint_num_actions(actor_state: dict) -> int:
+    """How many joints a checkpoint's actor acts on (its last layer's outputs)."""
+    return int(actor_state[actor_output_keys(actor_state)[1]].numel())
+
+
 def drop_locked_actions(data: dict, spec_joint_dof: tuple[int, ...]) -> dict:
     """A checkpoint of the 13-joint robot for the variant that locks some of them (train.py --resume RUN --no-waist):
     the actor's action outputs of the locked joints, their std and their Adam moments dropped, the others reordered
@@ -356,7 +361,7 @@ def drop_locked_actions(data: dict, spec_joint_dof: tuple[int, ...]) -> dict:
     slot reads zero), so the inputs and the critic are unchanged. Returns a new dict; ``data`` is left as it is."""
     actor = data["actor_state_dict"]
     keys = actor_output_keys(actor)
-    full = int(actor[keys[1]].numel())
+    full = checkpoint_num_actions(actor)
     if full != len(spec_joint_dof):
         raise UserError(f"the checkpoint's actor has {full} actions, the robot spec {len(spec_joint_dof)} joints")
     kept = sorted((d, s) for s, d in enumerate(spec_joint_dof) if d >= 0)
@@ -450,7 +455,7 @@ class Runner(OnPolicyRunner):
         """Actor, critic, normalisers, optimiser and iteration count; training resumes at the next iteration."""
         data = read_checkpoint(path)
         check_compatible(data, self.env, path)
-        actions = int(data["actor_state_dict"][actor_output_keys(data["actor_state_dict"])[1]].numel())
+        actions = checkpoint_num_actions(data["actor_state_dict"])
         if actions != self.env.num_actions:
             if actions < self.env.num_actions or self.env.index.waist:
                 raise UserError(f"checkpoint {path} acts on {actions} joints, this robot has {self.env.num_actions}")

@@ -23,7 +23,7 @@ import numpy as np
 
 from kleiyn_newton import terrain as T
 from kleiyn_newton.cli import (
-    ArgumentParser, UserError, add_env_overrides_arg, add_evaluation_args, check_env_overrides,
+    ArgumentParser, UserError, add_env_overrides_arg, add_evaluation_args, add_wall_args, check_env_overrides,
     check_evaluation_args, check_within, load_stack, run_main,
 )
 from kleiyn_newton.plotting import pyplot, save
@@ -45,15 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="commanded speeds on --speed-wall [m/s] (default: 0.2 0.3 0.4 0.5)")
     p.add_argument("--roughness", type=float, nargs="+", default=None, metavar="R",
                    help="wall roughness amplitudes [m] (default: 0 and the last training level's)")
-    p.add_argument("--boxes", action="store_true",
-                   help="the chimneys as the training's boxes (the walls' roughness as steps between tiles of "
-                        "the run's env.terrain_box_tile), not as meshes (the roughness field's smooth bumps)")
-    p.add_argument("--wall-seeds", type=int, default=1, metavar="K",
-                   help="chimneys per condition, each with its own wall roughness (seeds 0..K-1), the episodes "
-                        "shared alike between them; it must divide --num-envs (default: 1)")
-    p.add_argument("--first-wall-seed", type=int, default=0, metavar="S",
-                   help="the chimneys' seeds are S..S+K-1 (default: 0, no training wall's; a training cell's seed, "
-                        "e.g. 45 for the last level's 0.90 m one, evaluates on the walls it trained on)")
+    add_wall_args(p)
     add_env_overrides_arg(p, "e.g. \"env.randomization.foot_friction=(0.7,0.95)\" for a run trained on other "
                              "friction")
     add_evaluation_args(p, 10.0)

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from kleiyn_newton.cli import (
-    ArgumentParser, UserError, add_evaluation_args, check_evaluation_args, load_stack, run_main,
+    ArgumentParser, UserError, add_evaluation_args, add_wall_args, check_evaluation_args, load_stack, run_main,
 )
 from kleiyn_newton.plotting import band, pyplot, save
 
@@ -37,13 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vz-trace", type=float, default=0.4, help="speed of the v_z(t) comparison (default: 0.4)")
     p.add_argument("--roughness", type=float, default=None, metavar="R",
                    help="wall roughness amplitude [m] (default: the last training level's)")
-    p.add_argument("--boxes", action="store_true",
-                   help="the chimneys as the training's boxes (the roughness as tiles), not as meshes")
-    p.add_argument("--wall-seeds", type=int, default=1, metavar="K",
-                   help="chimneys per condition, each with its own wall roughness, the episodes shared alike "
-                        "between them; it must divide --num-envs (default: 1)")
-    p.add_argument("--first-wall-seed", type=int, default=0, metavar="S",
-                   help="the chimneys' seeds are S..S+K-1 (default: 0)")
+    add_wall_args(p)
     add_evaluation_args(p, 5.0, "seconds per episode (paper: 5)")
     return p
 
