@@ -608,6 +608,8 @@ class KleiynEnv(VecEnv):
         self._t_episode_length = t(b.episode_length)
         self._t_last_episode, self._t_has_episode = t(b.last_episode), t(b.has_episode)
         self._t_level, self._t_invalid = t(b.level), t(b.invalid)
+        # Named terrain types (the walking grid's flat, rough, stairs): each one's mean level, to see which lags.
+        self._t_cell = t(b.cell) if self.table.column_names else None
         self._t_weight_scale = t(self.weight_scale)
         # The penalty ramp's factor, read off a penalty's applied weight (the kernel is the one place it is computed).
         ramped = [k for k, name in enumerate(self.terms) if name != "termination" and self.cfg.rewards.get(name, 0) < 0]
@@ -658,6 +660,11 @@ class KleiynEnv(VecEnv):
         log = dict(zip(self._log_names, means.unbind()))
         log[EPISODES_LOGGED] = count
         log["Curriculum/level"] = self._t_level.float().mean()
+        if self._t_cell is not None:
+            column = self._t_cell % self.table.num_columns
+            for c, name in enumerate(self.table.column_names):
+                here = column == c
+                log[f"Curriculum/level_{name}"] = (self._t_level * here).sum() / here.sum().clamp(min=1)
         if self._assist is not None:
             log["Curriculum/weight"] = self._t_weight_scale.mean()
             log["Curriculum/full_weight_share"] = (self._t_weight_scale >= 1.0).float().mean()

@@ -526,6 +526,7 @@ class Runner(OnPolicyRunner):
         if self.env.cfg.task == "walk":
             wanted.pop("Episode/climb_speed")
             wanted.pop("Episode/max_height")
+            wanted["Curriculum/level_stairs_up"] = "stairs up {:.2f}"
         else:
             wanted.pop("Episode/distance")
         for key, fmt in wanted.items():

@@ -5,7 +5,7 @@
 #   bash scripts/gpu_session.sh OUTDIR TRAIN_MINUTES [MEASUREMENT_STEP ...]
 # e.g. bash scripts/gpu_session.sh $OUT 6.5 boxes     (steps as in scripts/gpu_measurements.sh; none: train only)
 # Runs: logs/climb/$CLIMB_RUN and logs/$SECOND_TASK/$WALK_RUN (SECOND_TASK: walk by default; climb puts a second
-# climbing variant beside the first; none: the climbing run alone), resumed when their checkpoints came with the
+# climbing variant beside the first; none: the climbing run alone; CLIMB_RUN=none: the second run alone), resumed when their checkpoints came with the
 # call (runs kept under checkpoints/ by scripts/keep_run.sh travel with the tree; or unpack the last chunk's .tgz
 # files into logs/ first). Extra train.py options: $CLIMB_SET and $WALK_SET (--set items, the latter for
 # the second run); $CLIMB_FORK and $WALK_FORK: a run directory each starts from when it has no checkpoint of its
@@ -70,11 +70,13 @@ r="env.penalty_ramp_steps=12000 env.penalty_ramp_start=0.1"
 climb="${CLIMB_RUN:-braced}" walk="${WALK_RUN:-lowstd_ramp}"
 # a quarter of the climbing resets braced on the walls (docs/training.md: the policy never reached them on its own)
 climb_set="${CLIMB_SET:-env.terrain_boxes=true env.braced_start_share=0.25}"
-# shellcheck disable=SC2086  # the --set items are words
-FORK_FROM="${CLIMB_FORK:-}" bash scripts/train_chunk.sh climb "$climb" "$minutes" "$out" --set $s $r $climb_set \
-    > /tmp/gpu_session_climb.log 2>&1 &
-pids=($!)
-logs=(/tmp/gpu_session_climb.log)
+pids=() logs=()
+if [ "$climb" != none ]; then
+    # shellcheck disable=SC2086  # the --set items are words
+    FORK_FROM="${CLIMB_FORK:-}" bash scripts/train_chunk.sh climb "$climb" "$minutes" "$out" --set $s $r $climb_set \
+        > /tmp/gpu_session_climb.log 2>&1 &
+    pids+=($!) logs+=(/tmp/gpu_session_climb.log)
+fi
 if [ "${SECOND_TASK:-walk}" != none ]; then
     # shellcheck disable=SC2086
     FORK_FROM="${WALK_FORK:-}" bash scripts/train_chunk.sh "${SECOND_TASK:-walk}" "$walk" "$minutes" "$out" \

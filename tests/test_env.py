@@ -648,6 +648,23 @@ def test_episode_length_buf_assignment_reaches_the_kernels(walk_env):
     np.testing.assert_array_equal(env.buf.episode_length.numpy(), target.numpy())
 
 
+def test_walk_log_has_each_terrain_types_mean_level(walk_env):
+    env, t = walk_env, walk_env.table
+    saved = env.buf.level.numpy().copy(), env.buf.cell.numpy().copy()
+    rng = np.random.default_rng(3)
+    level = rng.integers(0, t.num_levels, N).astype(np.int32)
+    column = np.arange(N) % t.num_columns
+    try:
+        env.buf.level.assign(level)
+        env.buf.cell.assign((level * t.num_columns + column).astype(np.int32))
+        log = env._log()
+        for c, name in enumerate(t.column_names):
+            assert float(log[f"Curriculum/level_{name}"]) == pytest.approx(level[column == c].mean())
+    finally:
+        env.buf.level.assign(saved[0])
+        env.buf.cell.assign(saved[1])
+
+
 def test_no_waist_env_keeps_the_layout(small_climb_terrain):
     env = KleiynEnv(climb_config(small_climb_terrain, waist=False), "cpu")
     assert env.num_actions == 12
