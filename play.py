@@ -5,9 +5,10 @@ latest checkpoint).
 Climbing: one chimney per --wall-width (by default sharp corners, r = 0, and the last training level's roughness;
 --radius 0.3 --roughness 0 is the curriculum's first level), every --vz commanded in parallel, --num-envs episodes
 per condition, foot friction and masses randomised as in training (no pushes or external wrench unless
---disturbances; the chimney as the training's boxes with --boxes). Walking: forward speed commands --vx on --ground
-flat, or on stairs of --step-height risers (stairs_up: from a pit, climbing out; stairs_down: from a plateau,
-descending), where an episode that crosses 3 risers without falling counts as over the stairs.
+--disturbances; the chimney as the training's boxes with --boxes; --wall-seeds K chimneys of their own roughness
+each). Walking: forward speed commands --vx on --ground flat, or on stairs of --step-height risers (stairs_up: from
+a pit, climbing out; stairs_down: from a plateau, descending), where an episode that crosses 3 risers without
+falling counts as over the stairs.
 
 Writes into --out (default RUN/play/DATE_TIME): metrics.json (also --metrics-json PATH), plots (climb.png: z(t)
 and v_z(t); walk.png: commanded vs actual v_x, and z(t) on stairs), rollout.usda (a USD animation of one episode; any USD viewer
@@ -28,8 +29,8 @@ from pathlib import Path
 
 from kleiyn_newton import terrain as T
 from kleiyn_newton.cli import (
-    ArgumentParser, UserError, add_env_overrides_arg, check_braced_share, check_env_overrides, check_within,
-    load_stack, run_main,
+    ArgumentParser, UserError, add_env_overrides_arg, add_wall_args, check_braced_share, check_env_overrides,
+    check_within, load_stack, run_main,
 )
 
 
@@ -56,9 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default=None, help="cuda, cuda:N or cpu (default: cuda if available, else cpu)")
     p.add_argument("--no-waist", action="store_true", default=None, help="default: the run's robot variant")
     p.add_argument("--disturbances", action="store_true", help="keep training's pushes and external wrench")
-    p.add_argument("--boxes", action="store_true",
-                   help="climb: the chimney as the training's boxes (env.terrain_box_tile, "
-                        "env.terrain_box_arc_segments), not as meshes")
+    add_wall_args(p)  # climb: --boxes, --wall-seeds, --first-wall-seed
     p.add_argument("--stochastic", action="store_true",
                    help="sample actions from the policy's distribution, as training does (default: its mean)")
     p.add_argument("--braced-starts", type=float, default=0.0, metavar="SHARE",
@@ -101,8 +100,11 @@ def main(argv: list[str] | None = None) -> int:
     task = args.task or train_env.task
     if task != train_env.task:
         raise UserError(f"checkpoint {ckpt} is a {train_env.task!r} policy, not {task!r}")
-    if task != "climb" and args.boxes:
-        raise UserError("--boxes is the climbing evaluation's (a chimney as boxes)")
+    if task != "climb" and (args.boxes or args.wall_seeds != 1 or args.first_wall_seed != 0):
+        raise UserError("--boxes, --wall-seeds and --first-wall-seed are the climbing evaluation's (its chimneys)")
+    if args.wall_seeds < 1 or args.num_envs % args.wall_seeds:
+        raise UserError(f"--wall-seeds {args.wall_seeds} must divide --num-envs {args.num_envs} (episodes per "
+                        "condition, shared alike between the walls)")
     if task == "climb" and args.ground != "flat":
         raise UserError("--ground is the walking evaluation's; a climbing policy is evaluated in chimneys")
     if args.no_waist is not None:
@@ -129,7 +131,8 @@ def main(argv: list[str] | None = None) -> int:
                 ckpt, train_env, train_cfg, width, values, num_envs=args.num_envs, duration=duration, device=device,
                 seed=args.seed, wall_length=args.wall_length, radius=args.radius, roughness=args.roughness,
                 disturbances=args.disturbances, braced_starts=args.braced_starts, boxes=args.boxes,
-                stochastic=args.stochastic, torques=True, cache=CACHE_DIR)
+                stochastic=args.stochastic, torques=True, wall_seeds=args.wall_seeds,
+                first_wall_seed=args.first_wall_seed, cache=CACHE_DIR)
         else:
             env, runner, trace, full_cmd = ev.walk_condition(
                 ckpt, train_env, train_cfg, values, num_envs=args.num_envs, duration=duration, device=device,

@@ -104,7 +104,7 @@ def test_play_writes_metrics_plots_recording_and_a_matching_export(trained, tmp_
             "--out", str(out), "--metrics-json", str(tmp_path / "m.json"), "--export", "onnx",
             "--set", "env.sim.iterations=10"]  # evaluated under another solver cap than it trained with
     if task == "climb":
-        argv += ["--wall-width", "0.9", "--vz", "0.3", "0.5"]
+        argv += ["--wall-width", "0.9", "--vz", "0.3", "0.5", "--wall-seeds", "2"]  # each episode its own wall
     else:
         argv += ["--vx", "0.5"]
     assert play.main(argv) == 0
@@ -209,8 +209,11 @@ def test_bad_input_gets_one_line_errors(trained, tmp_path):
     _one_line_error(_cli("play.py", "--checkpoint", str(run), "--step-height", "0.4"), "--step-height")
     if task == "climb":
         _one_line_error(_cli("play.py", "--checkpoint", str(run), "--ground", "stairs_up"), "--ground")
+        _one_line_error(_cli("play.py", "--checkpoint", str(run), "--num-envs", "6", "--wall-seeds", "4"),
+                        "--wall-seeds")
     else:
         _one_line_error(_cli("play.py", "--checkpoint", str(run), "--boxes"), "--boxes")
+        _one_line_error(_cli("play.py", "--checkpoint", str(run), "--wall-seeds", "2"), "--wall-seeds")
     _one_line_error(_cli("train.py", "--resume", str(tmp_path / "missing")), "not found")
     if task == "climb":
         # Locking a waist run's waist makes another run: it may not write into the waist run's directory.
