@@ -1,10 +1,12 @@
 """scripts/keep_run.sh: a chunk's archive kept under checkpoints/ with only its newest checkpoint, never replaced by
 an older one, and one-line errors on what is not such an archive. scripts/devbundle_resplit.sh: the GPU bundle
-re-split losslessly, and refused when it lacks one of pyproject's dependencies."""
+re-split losslessly, and refused when it lacks one of pyproject's dependencies. scripts/devlite.sh: the trimmed branch
+for GPU calls."""
 
 from __future__ import annotations
 
 import io
+import os
 import shutil
 import subprocess
 import tarfile
@@ -132,3 +134,40 @@ def test_devbundle_resplit_refuses_a_bundle_without_a_dependency(tmp_path):
     assert bad.returncode != 0 and len(bad.stderr.strip().splitlines()) == 1
     assert "newton-usd-schemas==0.6.0" in bad.stderr and "warp" not in bad.stderr
     assert sorted(p.read_bytes() for p in (tmp_path / ".devbundle").glob("p[0-9]*")) == before  # left as it was
+
+
+def test_devlite_branch_drops_docs_and_unnamed_runs_and_resplits_for_the_smaller_tree(tmp_path):
+    mib = 1 << 20
+    blob = _bundle(tmp_path, WHEELS, filler=100 * mib)
+    shutil.copy(REPO / "scripts/devlite.sh", tmp_path / "scripts")
+    for path, size in (("docs/figure.png", 20 * mib), ("checkpoints/climb/a/model_1.pt", 10 * mib),
+                       ("checkpoints/walk/w/model_1.pt", mib)):
+        (tmp_path / path).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / path).write_bytes(bytes(size))
+    (tmp_path / ".gitignore").write_text(".devbundle/\n")
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run([*git, "add", "."], cwd=tmp_path, check=True)
+    subprocess.run([*git, "commit", "-qm", "main", "--no-gpg-sign"], cwd=tmp_path, check=True)
+    subprocess.run(["git", "branch", "-M", "main"], cwd=tmp_path, check=True)
+    env = {**os.environ, "GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t",
+           "GIT_COMMITTER_EMAIL": "t@t"}
+    (tmp_path / "pyproject.toml").write_text((tmp_path / "pyproject.toml").read_text() + "\n")
+    dirty = subprocess.run(["bash", "scripts/devlite.sh"], cwd=tmp_path, capture_output=True, text=True, env=env)
+    assert dirty.returncode != 0 and "commit first" in dirty.stderr
+    subprocess.run(["git", "checkout", "-q", "pyproject.toml"], cwd=tmp_path, check=True)
+    missing = subprocess.run(["bash", "scripts/devlite.sh", "checkpoints/walk/nope"], cwd=tmp_path,
+                             capture_output=True, text=True, env=env)
+    assert missing.returncode != 0 and "no kept run" in missing.stderr
+    done = subprocess.run(["bash", "scripts/devlite.sh", "checkpoints/walk/w"], cwd=tmp_path, capture_output=True,
+                          text=True, env=env)
+    assert done.returncode == 0, done.stderr
+    files = subprocess.run(["git", "ls-files"], cwd=tmp_path, capture_output=True, text=True).stdout.split()
+    assert "checkpoints/walk/w/model_1.pt" in files
+    assert not any(f.startswith(("docs/", "checkpoints/climb")) for f in files)
+    assert not (tmp_path / "docs").exists()
+    kept = subprocess.run(["git", "ls-tree", "-r", "--name-only", "main"], cwd=tmp_path, capture_output=True,
+                          text=True).stdout.split()
+    assert "docs/figure.png" in kept  # main is untouched
+    sizes = [c.stat().st_size for c in sorted((tmp_path / ".devbundle").glob("p[0-9]*"))]
+    assert sum(sizes) == len(blob)
+    assert sizes[0] > 63 * mib - 31 * mib  # larger than a chunk beside the full tree (31 MiB) could be
