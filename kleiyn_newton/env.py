@@ -183,6 +183,7 @@ class _Buffers:
         self.wall_dist = z(n)
         self.wall_normal_b = z(n, dtype=wp.vec3)
         self.command = z(n, 3)
+        self.heading = z(n)  # heading_gain > 0: the commanded heading [rad], which sets the yaw-rate command
         self.air_time = z(n, ks.NUM_FEET)
         self.landing_air_time = z(n, ks.NUM_FEET)
         self.first_contact = z(n, ks.NUM_FEET, dtype=int)
@@ -465,7 +466,8 @@ class KleiynEnv(VecEnv):
         cfg, b, n = self.cfg, self.buf, self.num_envs
         wp.launch(kr.sample_commands, dim=n, inputs=[
             cfg.seed, b.global_step, b.episode_length, self._command_every, self.c_cmd_lo, self.c_cmd_hi,
-            len(self.command_names), getattr(cfg, "min_command", 0.0), b.command])
+            len(self.command_names), getattr(cfg, "min_command", 0.0), int(cfg.heading_gain > 0.0), b.command,
+            b.heading])
         rz = cfg.randomization
         wp.launch(kr.sample_wrench, dim=n, inputs=[
             cfg.seed, b.global_step, b.episode_length, self._wrench_every, rz.external_force, rz.external_torque,
@@ -480,9 +482,16 @@ class KleiynEnv(VecEnv):
             self.critic_mass, self.index.bodies_per_world, b.wrench, on * nz.ang_vel, on * nz.gravity,
             on * nz.joint_pos, on * nz.joint_vel, on * nz.critic, cfg.seed, b.global_step, b.policy, b.critic])
 
+    def _steer_to_heading(self):
+        if self.cfg.heading_gain > 0.0:  # after the yaw is read, before the observations carry the command
+            wp.launch(kr.steer_to_heading, dim=self.num_envs, inputs=[
+                self.buf.heading, self.buf.yaw, self.cfg.heading_gain, self.c_cmd_lo, self.c_cmd_hi,
+                self.buf.command])
+
     def _first_observation(self):
         self._sample_commands_and_wrench()
         self._robot_state(0)
+        self._steer_to_heading()
         self._observations()
 
     def _braced_stances(self, spawn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -536,6 +545,7 @@ class KleiynEnv(VecEnv):
         self._reset_masked()
         self._sample_commands_and_wrench()
         self._robot_state(0)
+        self._steer_to_heading()
         self._observations()
         wp.launch(ke.count_step, dim=1, inputs=[b.global_step])
 

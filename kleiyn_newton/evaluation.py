@@ -74,6 +74,7 @@ def eval_config(train_cfg: EnvConfig, *, num_envs: int, duration: float, terrain
     cfg.terrain_boxes = boxes
     cfg.commands = commands
     cfg.command_resample_s = duration + 1.0  # never resampled within the episode
+    cfg.heading_gain = 0.0  # the yaw rate is commanded as given (0: straight ahead), not steered to a heading
     cfg.curriculum = dataclasses.replace(cfg.curriculum, mode="fixed", start_level=0)
     if hasattr(cfg, "braced_start_share"):  # the climbing task's
         cfg.braced_start_share = braced_starts

@@ -132,6 +132,7 @@ VALUES_BEFORE_KEY_EXISTED = {
     "terrain_boxes": False,  # the climbing task ran on the chimney's meshes
     "terrain_box_tile": 0.0,
     "terrain_box_arc_segments": 12,
+    "heading_gain": 0.0,  # the walking task drew its yaw-rate command
 }
 
 

@@ -574,6 +574,45 @@ def test_pushes_change_base_velocity_within_range(small_climb_terrain):
     assert np.all(dv <= 1.0 + 1e-6) and np.all(dv > 0) and len(np.unique(dv.round(6))) == N
 
 
+def _steer_numpy(heading, yaw, gain, low, high):
+    """legged_gym's heading command: gain * wrap_to_pi(heading - yaw), clipped to the yaw-rate range."""
+    error = np.arctan2(np.sin(heading - yaw), np.cos(heading - yaw))
+    return np.clip(gain * error, low, high)
+
+
+def test_steer_to_heading_matches_wrapped_heading_error():
+    from kleiyn_newton.kernels import randomization as kr
+
+    rng = np.random.default_rng(5)
+    # around the wrap (heading and yaw on either side of +-pi), small errors inside the clip, large ones at it
+    heading = np.r_[3.1, -3.1, 0.3, -2.0, rng.uniform(-np.pi, np.pi, 60)].astype(np.float32)
+    yaw = np.r_[-3.1, 3.1, 0.1, 2.5, rng.uniform(-np.pi, np.pi, 60)].astype(np.float32)
+    n = len(heading)
+    command = wp.array(rng.uniform(-1, 1, (n, 3)).astype(np.float32), dtype=float, device="cpu")
+    before = command.numpy().copy()
+    lo = wp.array(np.array([-1.0, -0.5, -1.0], np.float32), dtype=float, device="cpu")
+    hi = wp.array(np.array([1.0, 0.5, 1.0], np.float32), dtype=float, device="cpu")
+    wp.launch(kr.steer_to_heading, dim=n, device="cpu", inputs=[
+        wp.array(heading, dtype=float, device="cpu"), wp.array(yaw, dtype=float, device="cpu"), 0.5, lo, hi,
+        command])
+    out = command.numpy()
+    np.testing.assert_allclose(out[:, 2], _steer_numpy(heading, yaw, 0.5, -1.0, 1.0), atol=1e-5)
+    np.testing.assert_array_equal(out[:, :2], before[:, :2])  # the planar command is left alone
+    assert out[0, 2] == pytest.approx(0.5 * (6.2 - 2 * np.pi), abs=1e-5)  # 3.1 - (-3.1) wraps to -0.083 rad
+
+
+def test_walk_env_steers_its_yaw_rate_command_to_a_drawn_heading(walk_env):
+    env = walk_env
+    assert env.cfg.heading_gain == 0.5
+    env.step(torch.zeros(N, env.num_actions))
+    b = env.buf
+    heading, yaw, cmd = b.heading.numpy(), b.yaw.numpy(), b.command.numpy()
+    assert np.all(np.abs(heading) <= np.pi) and len(np.unique(heading)) == N
+    np.testing.assert_allclose(cmd[:, 2], _steer_numpy(heading, yaw, 0.5, -1.0, 1.0), atol=1e-5)
+    lay = env.policy_layout["commands"]
+    np.testing.assert_allclose(env.get_observations()["policy"][:, lay].numpy(), cmd, atol=1e-6)
+
+
 # ---------------------------------------------------------------------------------------------------------------------
 # Rollouts, zero-copy, graph vs eager
 # ---------------------------------------------------------------------------------------------------------------------

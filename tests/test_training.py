@@ -111,6 +111,22 @@ def test_runs_saved_before_the_box_terrain_keys_resume_on_what_they_trained_on(t
     assert back.terrain_boxes and back.terrain_box_arc_segments == 12
 
 
+def test_walking_runs_saved_before_the_heading_command_resume_drawing_their_yaw_rate(tmp_path):
+    """New walking runs steer to a heading (heading_gain 0.5); a run whose config predates the key drew its yaw-rate
+    command, and resumes so."""
+    import json
+
+    env = make_config("walk")
+    assert env.heading_gain == 0.5 and make_config("climb").heading_gain == 0.0
+    tr.save_config(tmp_path, env, tr.default_train_cfg("walk"))
+    path = tmp_path / RUN_CONFIG_FILE
+    data = json.loads(path.read_text())
+    del data["env"]["heading_gain"]
+    path.write_text(json.dumps(data))
+    back, _ = tr.load_config(tmp_path)
+    assert back.heading_gain == 0.0
+
+
 def test_episode_means_of_steps_with_no_finished_episode_are_dropped():
     """rsl-rl averages each key over the iteration's steps: steps whose means cover no episode must not count as
     zeros (the curves showed a drop to 0 m after every resume)."""

@@ -117,10 +117,13 @@ def sample_commands(
     high: wp.array[float],
     num_commands: int,
     min_planar: float,
+    heading_on: int,
     command: wp.array2d[float],
+    heading: wp.array[float],
 ):
     """Commands U(low, high) per component at the start of an episode and every ``interval`` steps; a planar
-    velocity command (components 0, 1) shorter than ``min_planar`` becomes zero (stand still)."""
+    velocity command (components 0, 1) shorter than ``min_planar`` becomes zero (stand still). ``heading_on``: a
+    heading U(-pi, pi) too, which steer_to_heading turns into the yaw-rate command."""
     w = wp.tid()
     n = episode_length[w]
     if n % interval != 0:
@@ -132,3 +135,22 @@ def sample_commands(
         if command[w, 0] * command[w, 0] + command[w, 1] * command[w, 1] < min_planar * min_planar:
             command[w, 0] = 0.0
             command[w, 1] = 0.0
+    if heading_on != 0:
+        heading[w] = wp.randf(rng, -wp.pi, wp.pi)
+
+
+@wp.kernel
+def steer_to_heading(
+    heading: wp.array[float],
+    yaw: wp.array[float],
+    gain: float,
+    low: wp.array[float],
+    high: wp.array[float],
+    command: wp.array2d[float],
+):
+    """legged_gym's heading command: the yaw-rate command (component 2) gain * (heading - yaw), the angle wrapped to
+    [-pi, pi), within its range."""
+    w = wp.tid()
+    error = heading[w] - yaw[w]
+    error = error - 2.0 * wp.pi * wp.floor((error + wp.pi) / (2.0 * wp.pi))
+    command[w, 2] = wp.clamp(gain * error, low[2], high[2])

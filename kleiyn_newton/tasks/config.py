@@ -90,6 +90,11 @@ class EnvConfig:
     # Commands: name -> (low, high), resampled at reset and every ``command_resample_s``.
     commands: dict[str, tuple[float, float]] = field(default_factory=dict)
     command_resample_s: float = 10.0
+    # legged_gym's heading command (walking; 0: off). The yaw-rate command is not drawn but steers towards a heading
+    # drawn with the other commands, uniform in (-pi, pi): omega_z = heading_gain * wrap(heading - yaw) every step,
+    # within omega_z's range. A drawn yaw rate instead turns the robot on circles of radius |v| / |omega_z|, which
+    # rarely leave the cell (the walking curriculum promotes at half a cell) or reach the stairs' risers.
+    heading_gain: float = 0.0
     rewards: dict[str, float] = field(default_factory=dict)  # term name -> weight
     reward_dt_scale: bool = True  # legged_gym: every weight is multiplied by the control period
     # legged_gym's only_positive_rewards (its default): each step's reward without the termination term is clipped at

@@ -37,4 +37,5 @@ class WalkConfig(EnvConfig):
     fall_gravity_z: float = -0.5  # terminate when tilted beyond 60 degrees
     tracking_sigma: float = 0.25
     feet_air_time_target: float = 0.5  # [s]
+    heading_gain: float = 0.5  # legged_gym's
     min_command: float = 0.2  # commands below this (norm of v_xy) are set to zero: standing still is a skill too
