@@ -5,14 +5,14 @@
 #   bash scripts/gpu_session.sh OUTDIR TRAIN_MINUTES [MEASUREMENT_STEP ...]
 # e.g. bash scripts/gpu_session.sh $OUT 6.5 boxes     (steps as in scripts/gpu_measurements.sh; none: train only)
 # Runs: logs/climb/$CLIMB_RUN and logs/$SECOND_TASK/$WALK_RUN (SECOND_TASK: walk by default; climb puts a second
-# climbing variant beside the first; none: the climbing run alone; CLIMB_RUN=none: the second run alone), resumed when their checkpoints came with the
-# call (runs kept under checkpoints/ by scripts/keep_run.sh travel with the tree; or unpack the last chunk's .tgz
-# files into logs/ first). Extra train.py options: $CLIMB_SET and $WALK_SET (--set items, the latter for
-# the second run); $CLIMB_FORK and $WALK_FORK: a run directory each starts from when it has no checkpoint of its
-# own (scripts/train_chunk.sh's FORK_FROM). Files written: measurements.tgz, TASK_RUN.tgz per run, train_*.log,
-# session.log and warp_cache_gpu.tgz.NN (the modules this machine compiled). The whole script keeps within
-# $SESSION_S seconds (default 540: a GPU call's 600 less the bundle's install): measurements are cut off past half
-# of it, and the training minutes shrink to what is left, so that the runs still pack their checkpoints.
+# climbing variant beside the first; none: the climbing run alone; CLIMB_RUN=none: the second run alone), resumed when
+# their checkpoints came with the call (runs kept under checkpoints/ by scripts/keep_run.sh travel with the tree; or
+# unpack the last chunk's .tgz files into logs/ first). Extra train.py options: $CLIMB_SET and $WALK_SET (--set items,
+# the latter for the second run); $CLIMB_FORK and $WALK_FORK: a run directory each starts from when it has no
+# checkpoint of its own (scripts/train_chunk.sh's FORK_FROM). Files written: measurements.tgz, TASK_RUN.tgz per run,
+# train_*.log, session.log and warp_cache_gpu.tgz.NN (the modules this machine compiled). The whole script keeps
+# within $SESSION_S seconds (default 540: a GPU call's 600 less the bundle's install): measurements are cut off past
+# half of it, and the training minutes shrink to what is left, so that the runs still pack their checkpoints.
 # $MEASURE_S moves that cut-off; TRAIN_MINUTES 0 measures only.
 set -u
 out="${1:?usage: gpu_session.sh OUTDIR TRAIN_MINUTES [STEP ...]}" minutes="${2:?TRAIN_MINUTES}"
