@@ -30,7 +30,7 @@ from pathlib import Path
 from kleiyn_newton import terrain as T
 from kleiyn_newton.cli import (
     ArgumentParser, UserError, add_env_overrides_arg, add_wall_args, check_braced_share, check_env_overrides,
-    check_within, load_stack, run_main,
+    check_wall_args, check_within, load_stack, run_main,
 )
 
 
@@ -102,9 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"checkpoint {ckpt} is a {train_env.task!r} policy, not {task!r}")
     if task != "climb" and (args.boxes or args.wall_seeds != 1 or args.first_wall_seed != 0):
         raise UserError("--boxes, --wall-seeds and --first-wall-seed are the climbing evaluation's (its chimneys)")
-    if args.wall_seeds < 1 or args.num_envs % args.wall_seeds:
-        raise UserError(f"--wall-seeds {args.wall_seeds} must divide --num-envs {args.num_envs} (episodes per "
-                        "condition, shared alike between the walls)")
+    check_wall_args(args)
     if task == "climb" and args.ground != "flat":
         raise UserError("--ground is the walking evaluation's; a climbing policy is evaluated in chimneys")
     if args.no_waist is not None:

@@ -51,7 +51,8 @@ def check_env_overrides(items: list[str]) -> None:
 
 def add_wall_args(p: argparse.ArgumentParser) -> None:
     """The evaluation chimneys' surface, shared by the analysis commands that climb (analysis.climb, analysis.waist):
-    --boxes, --wall-seeds K and --first-wall-seed S, passed on to ``evaluation.climb_condition``."""
+    --boxes, --wall-seeds K and --first-wall-seed S, passed on to ``evaluation.climb_condition`` (check them with
+    ``check_wall_args``)."""
     p.add_argument("--boxes", action="store_true",
                    help="the chimneys as the training's boxes (the walls' roughness as steps between tiles of "
                         "the run's env.terrain_box_tile), not as meshes (the roughness field's smooth bumps)")
@@ -61,6 +62,12 @@ def add_wall_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--first-wall-seed", type=int, default=0, metavar="S",
                    help="the chimneys' seeds are S..S+K-1 (default: 0, no training wall's; a training cell's seed, "
                         "e.g. 45 for the last level's 0.90 m one, evaluates on the walls it trained on)")
+
+
+def check_wall_args(args: argparse.Namespace) -> None:
+    """--wall-seeds must share --num-envs episodes alike between the walls (checked before anything is built)."""
+    if args.wall_seeds < 1 or args.num_envs % args.wall_seeds:
+        raise UserError(f"--wall-seeds {args.wall_seeds} must be a positive divisor of --num-envs {args.num_envs}")
 
 
 def add_evaluation_args(p: argparse.ArgumentParser, duration: float, duration_help: str | None = None) -> None:

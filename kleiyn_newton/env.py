@@ -33,6 +33,7 @@ from kleiyn_newton.kernels import randomization as kr
 from kleiyn_newton.kernels import rewards as kw
 from kleiyn_newton.kernels import state as ks
 from kleiyn_newton.tasks import EnvConfig, make_config
+from kleiyn_newton.tasks.walk import DEMOTE_COMMAND_SHARE, PROMOTE_CELL_SHARE
 from kleiyn_newton.terrain import (
     BOX_ARC_SEGMENTS, EVAL_WIDTH_RANGE, ChimneyCell, ClimbGridConfig, TerrainGrid, WalkGridConfig, box_poses,
     cell_boxes, chimney_grid,
@@ -554,7 +555,7 @@ class KleiynEnv(VecEnv):
         cfg, b, cur = self.cfg, self.buf, self.cfg.curriculum
         if self._walk:  # walked off half a cell / covered under half the commanded way
             size = self.table.params.get("cell_size", np.array([WalkGridConfig().cell_size]))
-            promote, demote = float(size[0]) / 2.0, 0.5
+            promote, demote = float(size[0]) * PROMOTE_CELL_SHARE, DEMOTE_COMMAND_SHARE
         else:
             promote, demote = cur.promote_height, cur.demote_height
         wp.launch(ke.update_curriculum, dim=self.num_envs, inputs=[

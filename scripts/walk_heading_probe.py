@@ -15,6 +15,7 @@ import argparse
 import copy
 import dataclasses
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -22,11 +23,13 @@ import torch
 
 from kleiyn_newton import evaluation as ev
 from kleiyn_newton import training as tr
+from kleiyn_newton.cli import ArgumentParser, run_main
 from kleiyn_newton.env import KleiynEnv
 from kleiyn_newton.kernels.episodes import EPISODE_STATS
+from kleiyn_newton.tasks.walk import DEMOTE_COMMAND_SHARE, PROMOTE_CELL_SHARE
 from kleiyn_newton.terrain import WalkGridConfig
 
-PROMOTE_M, DEMOTE_SHARE = WalkGridConfig().cell_size / 2.0, 0.5  # env._curriculum's walking levels
+PROMOTE_M = WalkGridConfig().cell_size * PROMOTE_CELL_SHARE  # the walking grid's cells (env._curriculum)
 
 
 def first_episodes(env, policy) -> dict[str, np.ndarray]:
@@ -55,7 +58,7 @@ def first_episodes(env, policy) -> dict[str, np.ndarray]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python scripts/walk_heading_probe.py", description=__doc__,
+    p = ArgumentParser(prog="python scripts/walk_heading_probe.py", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", required=True, help="walking checkpoint or run directory")
     p.add_argument("--num-envs", type=int, default=64)
@@ -66,9 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", default=None, help="also write the rows here")
     args = p.parse_args(argv)
     ckpt = tr.find_checkpoint(args.checkpoint)
-    train_env, train_cfg = tr.load_config(ckpt.parent)
-    if train_env.task != "walk":
-        raise SystemExit(f"error: {ckpt} is a {train_env.task!r} policy, not a walking one")
+    train_env, train_cfg = tr.load_task_config(ckpt, "walk")
     rows = []
     for gain in args.gains:
         cfg = copy.deepcopy(train_env)
@@ -79,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
         ep = first_episodes(env, policy)
         d = ep["distance"]
         promoted = d >= PROMOTE_M
-        demoted = ~promoted & (d < DEMOTE_SHARE * ep["asked"])
+        demoted = ~promoted & (d < DEMOTE_COMMAND_SHARE * ep["asked"])
         rows.append({"heading_gain": gain, "stochastic": args.stochastic, "episodes": int(len(d)),
                      "mean_distance_m": float(np.mean(d)), "median_distance_m": float(np.median(d)),
                      "mean_commanded_distance_m": float(np.mean(ep["asked"])),
@@ -97,4 +98,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    sys.exit(run_main(main))

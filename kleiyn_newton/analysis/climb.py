@@ -24,7 +24,7 @@ import numpy as np
 from kleiyn_newton import terrain as T
 from kleiyn_newton.cli import (
     ArgumentParser, UserError, add_env_overrides_arg, add_evaluation_args, add_wall_args, check_env_overrides,
-    check_evaluation_args, check_within, load_stack, run_main,
+    check_evaluation_args, check_wall_args, check_within, load_stack, run_main,
 )
 from kleiyn_newton.plotting import pyplot, save
 
@@ -167,8 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     check_within("--speed-wall", args.speed_wall, T.EVAL_WIDTH_RANGE, "the chimney terrain")
     check_within("--roughness", args.roughness, T.EVAL_ROUGHNESS_RANGE, "the chimney terrain")
     check_env_overrides(args.set)
-    if args.wall_seeds < 1 or args.num_envs % args.wall_seeds:
-        raise UserError(f"--wall-seeds {args.wall_seeds} must be a positive divisor of --num-envs {args.num_envs}")
+    check_wall_args(args)
     device = load_stack(args.device)
     from kleiyn_newton import evaluation as ev  # noqa: PLC0415
     from kleiyn_newton import training as tr  # noqa: PLC0415

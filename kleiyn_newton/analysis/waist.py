@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from kleiyn_newton.cli import (
-    ArgumentParser, UserError, add_evaluation_args, add_wall_args, check_evaluation_args, load_stack, run_main,
+    ArgumentParser, UserError, add_evaluation_args, add_wall_args, check_evaluation_args, check_wall_args, load_stack,
+    run_main,
 )
 from kleiyn_newton.plotting import band, pyplot, save
 
@@ -150,6 +151,7 @@ def markdown(rows: list[dict], widths, speeds) -> str:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     check_evaluation_args(args)
+    check_wall_args(args)
     if args.vz_trace not in args.vz:
         raise UserError(f"--vz-trace {args.vz_trace} is not one of --vz {args.vz}")
     device = load_stack(args.device)

@@ -23,6 +23,11 @@ WALK_REWARDS = {
     "termination": -200.0,
 }
 
+# Walking levels (legged_gym's rule, env._curriculum): promoted after ending an episode this share of a cell from the
+# cell's centre (half a cell: walked off it), demoted after covering under this share of the commanded distance.
+PROMOTE_CELL_SHARE = 0.5
+DEMOTE_COMMAND_SHARE = 0.5
+
 
 @dataclass
 class WalkConfig(EnvConfig):
@@ -32,7 +37,7 @@ class WalkConfig(EnvConfig):
         default_factory=lambda: {"v_x": (-1.0, 1.0), "v_y": (-0.5, 0.5), "omega_z": (-1.0, 1.0)}
     )
     rewards: dict[str, float] = field(default_factory=lambda: dict(WALK_REWARDS))
-    # Walking levels: promoted after walking off half a cell, demoted after covering under half the commanded way.
+    # Walking levels: PROMOTE_CELL_SHARE and DEMOTE_COMMAND_SHARE (above), not the climbing heights.
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     fall_gravity_z: float = -0.5  # terminate when tilted beyond 60 degrees
     tracking_sigma: float = 0.25
