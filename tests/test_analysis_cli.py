@@ -73,7 +73,8 @@ def test_walking_analysis_writes_its_figures_and_table(runs, walk_run, tmp_path,
         assert (out / name).stat().st_size > 10_000
     rows = json.loads((out / "walk.json").read_text())["rows"]
     assert [(r["ground"], r["vx_ref_mps"]) for r in rows] == [
-        ("flat", 0.5), ("flat", 1.0), ("stairs_up", 0.5), ("stairs_down", 0.5)]
+        ("flat", 0.5), ("flat", 1.0), ("stairs_up", 0.5), ("stairs_up", 1.0), ("stairs_down", 0.5),
+        ("stairs_down", 1.0)]  # --stairs-vx's default: both speeds
     assert all(r["step_height_m"] == 0.15 and r["steps_crossed"] >= 0 for r in rows[2:])
     assert "| stairs_up | 0.50 |" in capsys.readouterr().out
     with pytest.raises(UserError, match="not a walking one"):

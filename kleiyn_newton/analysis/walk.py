@@ -32,7 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint", required=True, help="checkpoint (or run directory) of the walking policy")
     p.add_argument("--vx", type=float, nargs="+", default=[0.25, 0.5, 0.75, 1.0],
                    help="flat ground: commanded forward speeds [m/s] (default: 0.25 0.5 0.75 1.0)")
-    p.add_argument("--stairs-vx", type=float, default=0.5, help="stairs: commanded forward speed (default: 0.5)")
+    p.add_argument("--stairs-vx", type=float, nargs="+", default=[0.5, 1.0],
+                   help="stairs: commanded forward speeds [m/s] (default: 0.5 1.0)")
     p.add_argument("--step-height", type=float, default=0.15, help="stairs: riser height [m] (default: 0.15)")
     add_evaluation_args(p, 8.0)
     return p
@@ -46,7 +47,7 @@ def evaluate(ckpt: Path, args, device: str) -> tuple[list[dict], dict]:
 
     train_env, train_cfg = tr.load_task_config(ckpt, "walk")
     rows, traces = [], {}
-    for ground, speeds in (("flat", args.vx), *((s, [args.stairs_vx]) for s in STAIRS)):
+    for ground, speeds in (("flat", args.vx), *((s, args.stairs_vx) for s in STAIRS)):
         env, _, trace, command = ev.walk_condition(
             ckpt, train_env, train_cfg, speeds, num_envs=args.num_envs, duration=args.duration, device=device,
             seed=args.seed, ground=ground, step_height=args.step_height, cache=CACHE_DIR)
@@ -81,16 +82,21 @@ def plot_tracking(rows: list[dict], path: Path) -> Path:
     return save(fig, path)
 
 
-def plot_stairs(traces: dict, step: float, path: Path) -> Path:
-    """The waist's height over its start, z(t) - z(0), in risers, up and down the stairs."""
+def plot_stairs(traces: dict, speeds: list[float], num_envs: int, step: float, path: Path) -> Path:
+    """The waist's height over its start, z(t) - z(0), in risers, up and down the stairs, per commanded speed
+    (evaluate's worlds k * num_envs ... (k + 1) * num_envs - 1 ran speed k)."""
     from kleiyn_newton.evaluation import STAIRS_SUCCESS_STEPS  # noqa: PLC0415
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 4))
-    for ground, color in zip(STAIRS, ("tab:green", "tab:red")):
+    for ground, cmap in zip(STAIRS, ("Greens", "Reds")):
         tr = traces[ground]
         t = (np.arange(tr["z"].shape[0]) + 1) * tr["dt"]
-        band(ax, t, (tr["z"] - tr["z0"]) / step, tr["alive"], ground.replace("_", " "), color)
+        rise = (tr["z"] - tr["z0"]) / step
+        for k, vx in enumerate(speeds):  # darker: faster
+            sel = slice(k * num_envs, (k + 1) * num_envs)
+            color = plt.get_cmap(cmap)(0.5 + 0.4 * k / max(1, len(speeds) - 1))
+            band(ax, t, rise[:, sel], tr["alive"][:, sel], f"{ground.replace('_', ' ')}, {vx:.2f} m/s", color)
     for sign in (1, -1):  # where an episode counts as over the stairs
         ax.axhline(sign * STAIRS_SUCCESS_STEPS, color="k", ls=":", lw=1)
     ax.set_xlabel("time [s]")
@@ -122,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
     rows, traces = evaluate(ckpt, args, device)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    figs = [plot_tracking(rows, out / "walk_tracking.png"), plot_stairs(traces, args.step_height, out / "walk_stairs.png")]
+    figs = [plot_tracking(rows, out / "walk_tracking.png"),
+            plot_stairs(traces, args.stairs_vx, args.num_envs, args.step_height, out / "walk_stairs.png")]
     ev.write_json(out / "walk.json", {"checkpoint": str(ckpt), "episodes_per_condition": args.num_envs,
                                       "duration_s": args.duration, "device": device, "rows": rows})
     print(markdown(rows))
