@@ -67,7 +67,7 @@ s="$s train.actor.distribution_cfg.std_range=(0.25,1e6)"
 # the solver cap of 10 (the default for new runs since; runs saved before ran at 20): 28 % faster climbing steps
 s="$s env.sim.iterations=10"
 r="env.penalty_ramp_steps=12000 env.penalty_ramp_start=0.1"
-climb="${CLIMB_RUN:-braced}" walk="${WALK_RUN:-lowstd_ramp}"
+climb="${CLIMB_RUN:-braced}" walk="${WALK_RUN:-heading}"
 # a quarter of the climbing resets braced on the walls (docs/training.md: the policy never reached them on its own)
 climb_set="${CLIMB_SET:-env.terrain_boxes=true env.braced_start_share=0.25}"
 pids=() logs=()

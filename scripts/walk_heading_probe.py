@@ -6,7 +6,7 @@ once steered to a drawn heading (legged_gym's heading command, the walking task'
 the distance from the start at the episode's end, the shares of episodes the curriculum would promote and demote
 (under half the commanded distance), and the falls.
 
-    python scripts/walk_heading_probe.py --checkpoint checkpoints/walk/lowstd_ramp [--num-envs 64] [--device cpu]
+    python scripts/walk_heading_probe.py --checkpoint checkpoints/walk/heading [--num-envs 64] [--device cpu]
 """
 
 from __future__ import annotations
