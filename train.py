@@ -109,6 +109,17 @@ def main(argv: list[str] | None = None) -> int:
     tr.apply_overrides(env_cfg, train_cfg, args.set)
     if train_cfg.get("std_cap_schedule") is not None:
         tr.check_std_cap_schedule(train_cfg["std_cap_schedule"])  # before minutes of building worlds
+    iterations = int(train_cfg["max_iterations"])
+    budget = train_cfg.get("iteration_budget")
+    if budget is not None:
+        if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
+            raise UserError(f"train.iteration_budget must be a positive number of iterations, got {budget!r}")
+        done = int(tr.read_checkpoint(resume_ckpt).get("iter", -1)) + 1 if resume_ckpt is not None else 0
+        if done >= budget:
+            print(f"{resume_ckpt} has trained {done} iterations, its budget (train.iteration_budget={budget}): "
+                  "nothing to train", flush=True)
+            return 0
+        iterations = min(iterations, budget - done)
     env_cfg.seed += rank  # each rank its own worlds
 
     if resume_ckpt is not None and args.run_name is None:
@@ -139,7 +150,6 @@ def main(argv: list[str] | None = None) -> int:
     if resume_ckpt is not None:
         start = runner.load_checkpoint(resume_ckpt)
         print(f"resumed {resume_ckpt}: continuing at iteration {start}", flush=True)
-    iterations = int(train_cfg["max_iterations"])
     print(f"training {iterations} iterations into {run_dir} (TensorBoard: tensorboard --logdir {run_dir})",
           flush=True)
     # SIGTERM (a job scheduler's or kill's stop; SIGINT is ignored in background jobs) ends the run after the

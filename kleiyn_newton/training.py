@@ -43,6 +43,10 @@ def default_train_cfg(task: str) -> dict:
         # at iteration it_from to std_to at it_to (held outside), so that the policy's mean has to take over what
         # the sampled noise did (see std_cap_at). None: no cap beyond distribution_cfg.std_range.
         "std_cap_schedule": None,
+        # Ours: the run's total PPO iterations across resumes (train.py stops a chunk there; max_iterations counts
+        # each call's own), so that an ablation's arms, trained in chunks of wall-clock time, get equal budgets.
+        # None: no total.
+        "iteration_budget": None,
         "algorithm": {
             "class_name": "PPO",
             "optimizer": "adam",
@@ -419,6 +423,7 @@ class Runner(OnPolicyRunner):
         cfg = copy.deepcopy(train_cfg)
         cfg.pop("max_iterations", None)
         self.std_cap_schedule = cfg.pop("std_cap_schedule", None)
+        cfg.pop("iteration_budget", None)  # train.py's
         super().__init__(env, cfg, log_dir=log_dir, device=device)
         self.meta = meta
         self.verbose = verbose

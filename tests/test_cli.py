@@ -97,6 +97,23 @@ def test_the_action_std_follows_its_cap_schedule_across_the_resume(trained):
         assert std == pytest.approx(_std_cap_reference(it), rel=1e-6), it
 
 
+def test_an_iteration_budget_counts_the_iterations_of_every_chunk(trained, tmp_path, capsys):
+    """train.iteration_budget=5 on the 4-iteration run (0-3): a resume asking for 10 more trains one (iteration 4),
+    and the next resume trains none and exits 0."""
+    task, run, _ = trained
+    if task != "climb":
+        pytest.skip("the budget is train.py's, not a task's: one task is enough")
+    budget = ["--max-iterations", "10", "--device", "cpu", "--set", "train.iteration_budget=5"]
+    assert train.main(["--resume", str(run), "--logdir", str(tmp_path), "--run-name", "b", *budget]) == 0
+    arm = tmp_path / "climb" / "b"
+    assert [p.name for p in arm.glob("model_*.pt")] == ["model_4.pt"]
+    assert torch.load(arm / "model_4.pt", weights_only=False)["iter"] == 4
+    capsys.readouterr()
+    assert train.main(["--resume", str(arm), *budget]) == 0
+    assert "nothing to train" in capsys.readouterr().out
+    assert [p.name for p in arm.glob("model_*.pt")] == ["model_4.pt"]
+
+
 def test_play_writes_metrics_plots_recording_and_a_matching_export(trained, tmp_path):
     task, run, _ = trained
     out = tmp_path / "play"
@@ -193,6 +210,7 @@ def test_bad_input_gets_one_line_errors(trained, tmp_path):
     _one_line_error(_cli("train.py", "--num-envs", "-3"), "--num-envs")
     _one_line_error(_cli("train.py", "--time-limit", "0"), "--time-limit")
     _one_line_error(_cli("train.py", "--set", "train.std_cap_schedule=[0.2,0.1,10,5]"), "std_cap_schedule")
+    _one_line_error(_cli("train.py", "--set", "train.iteration_budget=0"), "iteration_budget")
     _one_line_error(_cli("play.py", "--checkpoint", str(tmp_path / "nope.pt")), "not found")
     broken = tmp_path / "broken" / "model_5.pt"
     broken.parent.mkdir()
