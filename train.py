@@ -39,7 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the locked-waist robot (the paper's ablation); with --resume of a waist run, that policy "
                         "with its waist action dropped (the other joints act as before)")
     p.add_argument("--fixed-r", type=float, default=None, metavar="R",
-                   help="CGCL ablation: train on chimneys whose junction radius stays R metres")
+                   help="CGCL ablation: train on chimneys whose junction radius stays R metres at every level "
+                        "(the levels still raise the walls' roughness)")
     p.add_argument("--resume", default=None, metavar="PATH",
                    help="continue from a checkpoint or run directory (its latest checkpoint): iteration count, "
                         "optimiser and normalisers; writes on into that run directory unless --run-name is given")
@@ -100,8 +101,7 @@ def main(argv: list[str] | None = None) -> int:
                             "give it its own --run-name")
         env_cfg.waist = False
     if args.fixed_r is not None:
-        env_cfg.fixed_radius = args.fixed_r
-        env_cfg.curriculum.mode = "fixed"
+        env_cfg.fixed_radius = args.fixed_r  # r frozen, the rest of the curriculum (roughness, promotion) as CGCL's
     if args.max_iterations is not None:
         train_cfg["max_iterations"] = args.max_iterations
     if args.save_interval is not None:

@@ -529,7 +529,13 @@ def test_fixed_radius_terrain(tmp_path, monkeypatch):
     path = env_mod.resolve_terrain(cfg)
     from kleiyn_newton.assets.terrain import read_cell_table
 
-    assert np.allclose(read_cell_table(path).params["radius"], 0.26)
+    params = read_cell_table(path).params
+    assert np.allclose(params["radius"], 0.26)
+    # r frozen, the roughness still rising over the levels, from none to the grid's largest
+    from kleiyn_newton.terrain import ClimbGridConfig
+
+    grid = ClimbGridConfig()
+    assert np.allclose(np.unique(params["roughness"]), np.linspace(0.0, grid.roughness_max, grid.levels))
     with pytest.raises(ValueError, match="fixed_radius"):
         env_mod.resolve_terrain(make_config("climb", fixed_radius=0.6))
 

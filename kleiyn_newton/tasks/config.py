@@ -56,7 +56,8 @@ class CurriculumConfig:
     """Terrain levels. ``adaptive``: at its reset a world is promoted after a success or after climbing (walking)
     far enough, demoted after failing low, and placed at a cell of its level in a random column. ``schedule``: every
     world's level follows a global linear schedule over ``schedule_steps`` control steps. ``fixed``: every world
-    stays at ``start_level`` (with a fixed-r terrain, the paper's r ablation)."""
+    stays at ``start_level``. With a fixed-r terrain (``fixed_radius``, the paper's r ablation) every level has that
+    junction radius and only the roughness rises with the level."""
 
     mode: str = "adaptive"
     start_level: int = 0
