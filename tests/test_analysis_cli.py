@@ -48,8 +48,9 @@ def test_waist_ablation_writes_its_figures_and_table(runs, tmp_path, capsys):
 def test_rsweep_and_curves_write_their_outputs(runs, tmp_path):
     out = tmp_path / "docs"
     assert rsweep.main(["--run", f"cgcl={runs / 'waist'}", "--duration", "0.2", "--num-envs", "2", "--device", "cpu",
-                        "--out", str(out)]) == 0
+                        "--boxes", "--wall-seeds", "2", "--first-wall-seed", "300", "--out", str(out)]) == 0
     data = json.loads((out / "rsweep.json").read_text())
+    assert data["terrain"] == "boxes" and (data["wall_seeds"], data["first_wall_seed"]) == (2, 300)
     assert [r["label"] for r in data["rows"]] == ["cgcl"] and data["rows"][0]["iterations"] == 1
     assert data["rows"][0]["velocity_error_integral"] >= 0 and (out / "rsweep_z.png").is_file()
     assert curves.main([str(runs / "waist"), "--out", str(out / "curves.png")]) == 0

@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from kleiyn_newton.cli import (
-    ArgumentParser, UserError, add_evaluation_args, check_evaluation_args, load_stack, run_main,
+    ArgumentParser, UserError, add_evaluation_args, add_wall_args, check_evaluation_args, check_wall_args, load_stack,
+    run_main,
 )
 
 PAPER = {0.30: "climbs", 0.28: "climbs", 0.26: "climbs", 0.24: "does not climb", 0.22: "does not climb",
@@ -41,9 +42,13 @@ def main(argv: list[str] | None = None) -> int:
                    help="a policy: label and checkpoint or run directory (repeat)")
     p.add_argument("--wall-width", type=float, default=0.90)
     p.add_argument("--vz", type=float, default=0.5)
+    p.add_argument("--roughness", type=float, default=None, metavar="R",
+                   help="wall roughness amplitude [m] (default: the last training level's)")
+    add_wall_args(p)
     add_evaluation_args(p, 10.0)
     args = p.parse_args(argv)
     check_evaluation_args(args)
+    check_wall_args(args)
     runs = [parse_run(r) for r in args.run]
     device = load_stack(args.device)
     from kleiyn_newton import evaluation as ev  # noqa: PLC0415
@@ -57,7 +62,9 @@ def main(argv: list[str] | None = None) -> int:
         train_env, train_cfg = tr.load_config(ckpt.parent)
         _, _, trace = ev.climb_condition(ckpt, train_env, train_cfg, args.wall_width, [args.vz],
                                          num_envs=args.num_envs, duration=args.duration, device=device,
-                                         seed=args.seed, cache=CACHE_DIR)
+                                         seed=args.seed, cache=CACHE_DIR, roughness=args.roughness,
+                                         boxes=args.boxes, wall_seeds=args.wall_seeds,
+                                         first_wall_seed=args.first_wall_seed)
         m = ev.climb_metrics(trace, all_rows)
         rows.append({"label": label, "checkpoint": str(ckpt), "fixed_radius": train_env.fixed_radius,
                      "iterations": int(tr.read_checkpoint(ckpt).get("iter", 0)) + 1,
@@ -67,7 +74,10 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     fig = ev.plot_climb(groups, out / "rsweep_z.png")
     ev.write_json(out / "rsweep.json", {"wall_width_m": args.wall_width, "vz_ref_mps": args.vz,
-                                        "duration_s": args.duration, "device": device, "rows": rows})
+                                        "duration_s": args.duration, "device": device, "roughness_m": args.roughness,
+                                        "terrain": "boxes" if args.boxes else "meshes",
+                                        "wall_seeds": args.wall_seeds, "first_wall_seed": args.first_wall_seed,
+                                        "rows": rows})
     print("| run | fixed r [m] | iterations | success | max height [m] | int (v_z - v_ref)^2 dt | paper |")
     print("|---|---|---|---|---|---|---|")
     for r in rows:
