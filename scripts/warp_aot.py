@@ -44,6 +44,12 @@ WORKLOADS = [
      "--env", "terrain_boxes=false"],
 ]
 
+# train.py runs, for what the benchmark's --env cannot set (nested task keys): the weight assist's kernels, which
+# scripts/climb_scratch.sh's recipe turns on (GPU chunk 12 compiled them on the H100)
+TRAIN_WORKLOADS = [
+    ["--task", "climb", "--num-envs", "2", "--max-iterations", "1", "--set", "env.weight_assist.enabled=true"],
+]
+
 
 # Newton and MuJoCo-Warp launch their tile kernels with a block_dim tuned to the device: 1 on the CPU, 32-128 on a GPU.
 # A module's hash (so its cache entry) depends on the block_dim, so the CPU's runs name none of those GPU variants, and
@@ -130,6 +136,14 @@ def main() -> int:
         for argv in WORKLOADS:
             print("workload:", " ".join(argv), flush=True)
             bench.main([*argv, "--device", "cpu"])
+        import tempfile  # noqa: PLC0415
+
+        import train  # noqa: PLC0415
+
+        for argv in TRAIN_WORKLOADS:
+            print("workload: train.py", " ".join(argv), flush=True)
+            with tempfile.TemporaryDirectory() as tmp:
+                train.main([*argv, "--device", "cpu", "--logdir", tmp])
 
     from warp._src import context
 
