@@ -12,13 +12,15 @@
 #   half the resets braced on the walls;
 #   the averaged foot friction 0.85-0.975 (Isaac Gym's default averaging; "the grip");
 #   32 walls per width (GPU chunk 7: four were too few);
-#   the action noise capped down from 0.5 at iteration 3000 to 0.05 at 4000 (below the floor the cap wins), so
-#   that the mean actions take over what the noise did ("the action noise on a falling cap").
+#   the action noise capped down from 0.5 at iteration 1710 to 0.05 at 2310 (below the floor the cap wins), so
+#   that the mean actions take over what the noise did ("the action noise on a falling cap"). GPU chunk 12 ran with
+#   the cap at 3000-4000, which is the same 0.5 through iteration 1710, all that chunk trained; a CPU probe that
+#   capped its arms' noise after 1710 saw their mean actions climb (docs/training.md, "GPU chunk 12").
 CLIMB_SCRATCH_SET="train.actor.distribution_cfg.init_std=0.5 train.algorithm.entropy_coef=0.001"
 CLIMB_SCRATCH_SET="$CLIMB_SCRATCH_SET train.actor.distribution_cfg.std_range=(0.25,1e6) env.sim.iterations=10"
 CLIMB_SCRATCH_SET="$CLIMB_SCRATCH_SET env.penalty_ramp_steps=12000 env.penalty_ramp_start=0.1"
 CLIMB_SCRATCH_SET="$CLIMB_SCRATCH_SET env.terrain_boxes=true env.weight_assist.enabled=true"
 CLIMB_SCRATCH_SET="$CLIMB_SCRATCH_SET env.only_positive_rewards=false env.braced_start_share=0.5"
 CLIMB_SCRATCH_SET="$CLIMB_SCRATCH_SET env.randomization.foot_friction=(0.85,0.975)"
-CLIMB_SCRATCH_SET="$CLIMB_SCRATCH_SET env.wall_seeds=32 train.std_cap_schedule=(0.5,0.05,3000,4000)"
+CLIMB_SCRATCH_SET="$CLIMB_SCRATCH_SET env.wall_seeds=32 train.std_cap_schedule=(0.5,0.05,1710,2310)"
 export CLIMB_SCRATCH_SET
