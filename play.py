@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
                 seed=args.seed, ground=args.ground, step_height=args.step_height, disturbances=args.disturbances,
                 stochastic=args.stochastic, torques=True, cache=CACHE_DIR)
         for k, v in enumerate(values):
-            rows = np.arange(k * args.num_envs, (k + 1) * args.num_envs)
+            rows = ev.speed_worlds(k, args.num_envs)
             if task == "climb":
                 metrics = ev.climb_metrics(trace, rows)
                 cond = {"task": task, "wall_width_m": width, "radius_m": args.radius, "vz_ref_mps": v,

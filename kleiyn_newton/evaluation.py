@@ -156,6 +156,12 @@ def rollout(env, policy, steps: int, recorder=None, torques: bool = False) -> di
             "success_height": getattr(env.cfg, "success_height", math.inf)}
 
 
+def speed_worlds(k: int, num_envs: int) -> np.ndarray:
+    """The worlds that ran the k-th commanded speed of a condition (climb_condition, walk_condition): world
+    k * num_envs + i runs episode i of speed k."""
+    return np.arange(k * num_envs, (k + 1) * num_envs)
+
+
 def climb_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, width: float, speeds: list[float], *,
                     num_envs: int, duration: float, device: str, seed: int, wall_length: float | None = None,
                     radius: float = 0.0, roughness: float | None = None, disturbances: bool = False,

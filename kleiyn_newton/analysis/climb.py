@@ -80,7 +80,7 @@ def evaluate(ckpt: Path, args, device: str) -> tuple[list[dict], dict]:
                 device=device, seed=args.seed, roughness=rough, boxes=args.boxes, wall_seeds=args.wall_seeds,
                 first_wall_seed=args.first_wall_seed, cache=CACHE_DIR)
             for k, vz in enumerate(speeds):
-                sel = np.arange(k * args.num_envs, (k + 1) * args.num_envs)
+                sel = ev.speed_worlds(k, args.num_envs)
                 chimney = env.table.column[trace["cell0"][sel]]  # chimney c has seed S + c
                 per_seed = [ev.climb_metrics(trace, sel[chimney == c]) for c in range(args.wall_seeds)]
                 rows.append({"roughness_m": rough, "wall_width_m": width, "vz_ref_mps": vz,
@@ -119,12 +119,13 @@ def plot_widths(rows: list[dict], vz: float, path: Path) -> Path:
 
 def trace_groups(traces: dict, rough: float, pick, num_envs: int) -> list:
     """evaluation.plot_climb's groups for the conditions ``pick(width, vz)`` selects at roughness ``rough``."""
+    from kleiyn_newton import evaluation as ev  # noqa: PLC0415
+
     groups = []
     for (r, width), (trace, speeds) in sorted(traces.items()):
         for k, vz in enumerate(speeds):
             if r == rough and pick(width, vz):
-                groups.append((f"w {width:.2f} m, v_z {vz:.2f} m/s", trace, np.arange(k * num_envs, (k + 1) * num_envs),
-                               vz))
+                groups.append((f"w {width:.2f} m, v_z {vz:.2f} m/s", trace, ev.speed_worlds(k, num_envs), vz))
     return groups
 
 

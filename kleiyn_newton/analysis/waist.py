@@ -61,7 +61,7 @@ def evaluate(ckpts: dict[str, Path], args, device: str) -> tuple[list[dict], dic
                 device=device, seed=args.seed, torques=True, cache=CACHE_DIR, roughness=args.roughness,
                 boxes=args.boxes, wall_seeds=args.wall_seeds, first_wall_seed=args.first_wall_seed)
             for k, vz in enumerate(args.vz):
-                sel = np.arange(k * args.num_envs, (k + 1) * args.num_envs)
+                sel = ev.speed_worlds(k, args.num_envs)
                 tau = ev.torque_stats(trace, sel)
                 rows.append({"model": model, "wall_width_m": width, "vz_ref_mps": vz,
                              "tracking_score": ev.tracking_score(trace, sel),

@@ -52,7 +52,7 @@ def evaluate(ckpt: Path, args, device: str) -> tuple[list[dict], dict]:
             ckpt, train_env, train_cfg, speeds, num_envs=args.num_envs, duration=args.duration, device=device,
             seed=args.seed, ground=ground, step_height=args.step_height, cache=CACHE_DIR)
         for k, vx in enumerate(speeds):
-            sel = np.arange(k * args.num_envs, (k + 1) * args.num_envs)
+            sel = ev.speed_worlds(k, args.num_envs)
             row = {"ground": ground, "vx_ref_mps": vx, **ev.walk_metrics(trace, sel, command)}
             if ground != "flat":
                 row |= ev.stairs_metrics(trace, sel, args.step_height, up=ground == "stairs_up")
@@ -84,8 +84,8 @@ def plot_tracking(rows: list[dict], path: Path) -> Path:
 
 def plot_stairs(traces: dict, speeds: list[float], num_envs: int, step: float, path: Path) -> Path:
     """The waist's height over its start, z(t) - z(0), in risers, up and down the stairs, per commanded speed
-    (evaluate's worlds k * num_envs ... (k + 1) * num_envs - 1 ran speed k)."""
-    from kleiyn_newton.evaluation import STAIRS_SUCCESS_STEPS  # noqa: PLC0415
+    (the worlds of each: evaluation.speed_worlds)."""
+    from kleiyn_newton.evaluation import STAIRS_SUCCESS_STEPS, speed_worlds  # noqa: PLC0415
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 4))
@@ -94,7 +94,7 @@ def plot_stairs(traces: dict, speeds: list[float], num_envs: int, step: float, p
         t = (np.arange(tr["z"].shape[0]) + 1) * tr["dt"]
         rise = (tr["z"] - tr["z0"]) / step
         for k, vx in enumerate(speeds):  # darker: faster
-            sel = slice(k * num_envs, (k + 1) * num_envs)
+            sel = speed_worlds(k, num_envs)
             color = plt.get_cmap(cmap)(0.5 + 0.4 * k / max(1, len(speeds) - 1))
             band(ax, t, rise[:, sel], tr["alive"][:, sel], f"{ground.replace('_', ' ')}, {vx:.2f} m/s", color)
     for sign in (1, -1):  # where an episode counts as over the stairs
