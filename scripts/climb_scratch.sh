@@ -2,11 +2,11 @@
 # every arm from scratch with one config and one budget). Source it and pass $CLIMB_SCRATCH_SET to train.py's --set:
 #   . scripts/climb_scratch.sh && python train.py --task climb --num-envs 2048 --set $CLIMB_SCRATCH_SET \
 #       train.iteration_budget=1710 [env.waist=false | env.fixed_radius=0.26]
-# (gpu_session.sh adds the first six items to every run itself; they are here too so that the recipe is whole.)
+# (gpu_session.sh gives every run scripts/train_base.sh's items itself; the recipe starts from them.)
 # It is the shipped policy's lineage (docs/training.md) folded into one config from iteration 0, since that lineage
 # changed its settings run by run:
-#   action noise from 0.5 with a floor of 0.25 and an entropy bonus of 0.001 (GPU chunks 2-3: without a floor the
-#   noise collapsed), the penalties ramped in from a tenth over 12,000 steps, the solver capped at 10 iterations;
+#   train_base.sh's: action noise from 0.5 with a floor of 0.25 and an entropy bonus of 0.001, the penalties ramped
+#   in from a tenth over 12,000 steps, the solver capped at 10 iterations;
 #   weight assist: worlds start at half the weight, heavier after climbs (the CPU runs' "lighter robot");
 #   only_positive_rewards off: the assist's runs trained with the clip off;
 #   half the resets braced on the walls;
@@ -16,9 +16,8 @@
 #   that the mean actions take over what the noise did ("the action noise on a falling cap"). GPU chunk 12 ran with
 #   the cap at 3000-4000, which is the same 0.5 through iteration 1710, all that chunk trained; a CPU probe that
 #   capped its arms' noise after 1710 saw their mean actions climb (docs/training.md, "GPU chunk 12").
-CLIMB_SCRATCH_SET="train.actor.distribution_cfg.init_std=0.5 train.algorithm.entropy_coef=0.001"
-CLIMB_SCRATCH_SET="$CLIMB_SCRATCH_SET train.actor.distribution_cfg.std_range=(0.25,1e6) env.sim.iterations=10"
-CLIMB_SCRATCH_SET="$CLIMB_SCRATCH_SET env.penalty_ramp_steps=12000 env.penalty_ramp_start=0.1"
+. "$(dirname "${BASH_SOURCE[0]}")/train_base.sh"
+CLIMB_SCRATCH_SET="$TRAIN_BASE_SET"
 CLIMB_SCRATCH_SET="$CLIMB_SCRATCH_SET env.terrain_boxes=true env.weight_assist.enabled=true"
 CLIMB_SCRATCH_SET="$CLIMB_SCRATCH_SET env.only_positive_rewards=false env.braced_start_share=0.5"
 CLIMB_SCRATCH_SET="$CLIMB_SCRATCH_SET env.randomization.foot_friction=(0.85,0.975)"

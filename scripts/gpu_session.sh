@@ -61,26 +61,21 @@ if python -c "import sys; sys.exit($minutes > 0)"; then
     exit 0
 fi
 echo "training for $minutes minutes"
-# bounded action noise with a floor (GPU chunk 2: without one it shrank to 0.036 and exploration stopped)
-s="train.actor.distribution_cfg.init_std=0.5 train.algorithm.entropy_coef=0.001"
-s="$s train.actor.distribution_cfg.std_range=(0.25,1e6)"
-# the solver cap of 10 (the default for new runs since; runs saved before ran at 20): 28 % faster climbing steps
-s="$s env.sim.iterations=10"
-r="env.penalty_ramp_steps=12000 env.penalty_ramp_start=0.1"
+. scripts/train_base.sh  # $TRAIN_BASE_SET: noise floor, entropy bonus, solver cap, penalty ramp
 climb="${CLIMB_RUN:-braced}" walk="${WALK_RUN:-heading}"
 # a quarter of the climbing resets braced on the walls (docs/training.md: the policy never reached them on its own)
 climb_set="${CLIMB_SET:-env.terrain_boxes=true env.braced_start_share=0.25}"
 pids=() logs=()
 if [ "$climb" != none ]; then
     # shellcheck disable=SC2086  # the --set items are words
-    FORK_FROM="${CLIMB_FORK:-}" bash scripts/train_chunk.sh climb "$climb" "$minutes" "$out" --set $s $r $climb_set \
-        > /tmp/gpu_session_climb.log 2>&1 &
+    FORK_FROM="${CLIMB_FORK:-}" bash scripts/train_chunk.sh climb "$climb" "$minutes" "$out" \
+        --set $TRAIN_BASE_SET $climb_set > /tmp/gpu_session_climb.log 2>&1 &
     pids+=($!) logs+=(/tmp/gpu_session_climb.log)
 fi
 if [ "${SECOND_TASK:-walk}" != none ]; then
     # shellcheck disable=SC2086
     FORK_FROM="${WALK_FORK:-}" bash scripts/train_chunk.sh "${SECOND_TASK:-walk}" "$walk" "$minutes" "$out" \
-        --set $s $r ${WALK_SET:-} > /tmp/gpu_session_walk.log 2>&1 &
+        --set $TRAIN_BASE_SET ${WALK_SET:-} > /tmp/gpu_session_walk.log 2>&1 &
     pids+=($!) logs+=(/tmp/gpu_session_walk.log)
 fi
 wait "${pids[@]}"  # not a bare wait: that would also wait for the tee of this script's own output
