@@ -50,7 +50,7 @@ def check_env_overrides(items: list[str]) -> None:
 
 
 def add_wall_args(p: argparse.ArgumentParser) -> None:
-    """The evaluation chimneys' surface, shared by the analysis commands that climb (analysis.climb, analysis.waist):
+    """The evaluation chimneys' surface, shared by the commands that climb (play.py, analysis.climb, waist, rsweep):
     --boxes, --wall-seeds K and --first-wall-seed S, passed on to ``evaluation.climb_condition`` (check them with
     ``check_wall_args``)."""
     p.add_argument("--boxes", action="store_true",
