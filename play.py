@@ -44,8 +44,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--radius", type=float, default=0.0,
                    help="climb: horizontal radius of the wall-floor arc [m] (default: 0, sharp corners; 0.3: the "
                         "curriculum's first level)")
-    p.add_argument("--roughness", type=float, default=None,
-                   help="climb: wall roughness amplitude [m] (default: the last training level's)")
     p.add_argument("--vz", type=float, nargs="+", default=None, help="climb: commanded v_z [m/s] (default: 0.5)")
     p.add_argument("--vx", type=float, nargs="+", default=None, help="walk: commanded v_x [m/s] (default: 0.5 1.0)")
     p.add_argument("--ground", choices=["flat", "stairs_up", "stairs_down"], default="flat",
@@ -57,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default=None, help="cuda, cuda:N or cpu (default: cuda if available, else cpu)")
     p.add_argument("--no-waist", action="store_true", default=None, help="default: the run's robot variant")
     p.add_argument("--disturbances", action="store_true", help="keep training's pushes and external wrench")
-    add_wall_args(p)  # climb: --boxes, --wall-seeds, --first-wall-seed
+    add_wall_args(p, prefix="climb: ")  # --roughness, --boxes, --wall-seeds, --first-wall-seed
     p.add_argument("--stochastic", action="store_true",
                    help="sample actions from the policy's distribution, as training does (default: its mean)")
     p.add_argument("--braced-starts", type=float, default=0.0, metavar="SHARE",
@@ -80,9 +78,8 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"--num-envs must be a positive number of episodes, got {args.num_envs}")
     if args.duration is not None and args.duration <= 0:
         raise UserError(f"--duration must be positive, got {args.duration}")
-    check_within("--wall-width", args.wall_width, T.EVAL_WIDTH_RANGE, "the chimney terrain")
+    check_wall_args(args)  # --wall-width, --roughness, --wall-seeds
     check_within("--radius", args.radius, T.EVAL_RADIUS_RANGE, "the chimney terrain")
-    check_within("--roughness", args.roughness, T.EVAL_ROUGHNESS_RANGE, "the chimney terrain")
     check_within("--step-height", args.step_height, T.EVAL_STEP_RANGE, "the stairs terrain")
     check_braced_share(args.braced_starts)
     if any(item.split("=")[0] == "env.braced_start_share" for item in args.set):
@@ -102,7 +99,6 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"checkpoint {ckpt} is a {train_env.task!r} policy, not {task!r}")
     if task != "climb" and (args.boxes or args.wall_seeds != 1 or args.first_wall_seed != 0):
         raise UserError("--boxes, --wall-seeds and --first-wall-seed are the climbing evaluation's (its chimneys)")
-    check_wall_args(args)
     if task == "climb" and args.ground != "flat":
         raise UserError("--ground is the walking evaluation's; a climbing policy is evaluated in chimneys")
     if args.no_waist is not None:

@@ -49,23 +49,35 @@ def check_env_overrides(items: list[str]) -> None:
         raise UserError("--set takes env.<field>=VALUE items (the policy's train.* settings are fixed)")
 
 
-def add_wall_args(p: argparse.ArgumentParser) -> None:
+def add_wall_args(p: argparse.ArgumentParser, *, several_roughness: bool = False, prefix: str = "") -> None:
     """The evaluation chimneys' surface, shared by the commands that climb (play.py, analysis.climb, waist, rsweep):
-    --boxes, --wall-seeds K and --first-wall-seed S, passed on to ``evaluation.climb_condition`` (check them with
-    ``check_wall_args``)."""
+    --roughness (``several_roughness``: a list of amplitudes, each its own chimneys), --boxes, --wall-seeds K and
+    --first-wall-seed S, passed on to ``evaluation.climb_condition`` (check them, and --wall-width, with
+    ``check_wall_args``); ``prefix`` starts each help (play.py's "climb: ")."""
+    if several_roughness:
+        p.add_argument("--roughness", type=float, nargs="+", default=None, metavar="R",
+                       help=f"{prefix}wall roughness amplitudes [m] (default: 0 and the last training level's)")
+    else:
+        p.add_argument("--roughness", type=float, default=None, metavar="R",
+                       help=f"{prefix}wall roughness amplitude [m] (default: the last training level's)")
     p.add_argument("--boxes", action="store_true",
-                   help="the chimneys as the training's boxes (the walls' roughness as steps between tiles of "
-                        "the run's env.terrain_box_tile), not as meshes (the roughness field's smooth bumps)")
+                   help=f"{prefix}the chimneys as the training's boxes (the walls' roughness as steps between tiles "
+                        "of the run's env.terrain_box_tile), not as meshes (the roughness field's smooth bumps)")
     p.add_argument("--wall-seeds", type=int, default=1, metavar="K",
-                   help="chimneys per condition, each with its own wall roughness (seeds 0..K-1), the episodes "
-                        "shared alike between them; it must divide --num-envs (default: 1)")
+                   help=f"{prefix}chimneys per condition, each with its own wall roughness (seeds 0..K-1), the "
+                        "episodes shared alike between them; it must divide --num-envs (default: 1)")
     p.add_argument("--first-wall-seed", type=int, default=0, metavar="S",
-                   help="the chimneys' seeds are S..S+K-1 (default: 0, no training wall's; a training cell's seed, "
-                        "e.g. 45 for the last level's 0.90 m one, evaluates on the walls it trained on)")
+                   help=f"{prefix}the chimneys' seeds are S..S+K-1 (default: 0, no training wall's; a training "
+                        "cell's seed, e.g. 45 for the last level's 0.90 m one, evaluates on the walls it trained on)")
 
 
 def check_wall_args(args: argparse.Namespace) -> None:
-    """--wall-seeds must share --num-envs episodes alike between the walls (checked before anything is built)."""
+    """--roughness and --wall-width within what the chimney terrain supports, and --wall-seeds sharing --num-envs
+    episodes alike between the walls (checked before anything is built)."""
+    from kleiyn_newton import terrain as T  # noqa: PLC0415  (numpy and trimesh: not needed for --help)
+
+    check_within("--wall-width", args.wall_width, T.EVAL_WIDTH_RANGE, "the chimney terrain")
+    check_within("--roughness", args.roughness, T.EVAL_ROUGHNESS_RANGE, "the chimney terrain")
     if args.wall_seeds < 1 or args.num_envs % args.wall_seeds:
         raise UserError(f"--wall-seeds {args.wall_seeds} must be a positive divisor of --num-envs {args.num_envs}")
 

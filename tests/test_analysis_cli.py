@@ -93,6 +93,18 @@ def test_evaluations_refuse_empty_conditions(command):
             command.main(required + bad)
 
 
+@pytest.mark.parametrize("command", [climb, waist, rsweep])
+def test_climbing_evaluations_refuse_walls_the_terrain_cannot_build(command):
+    """A roughness or a chimney width outside the chimney terrain's range (terrain.EVAL_*_RANGE: 0-0.1 m,
+    0.6-2.0 m): one UserError naming the option, before anything is built (no checkpoint is read: "x" is none)."""
+    required = {climb: ["--checkpoint", "x"], waist: ["--waist", "x", "--no-waist", "y"],
+                rsweep: ["--run", "a=x"]}[command]
+    for option, bad in (("--roughness", "0.2"), ("--roughness", "-0.01"), ("--wall-width", "0.5"),
+                        ("--wall-width", "2.5")):
+        with pytest.raises(UserError, match=f"^{option} {float(bad)} m is outside"):
+            command.main(required + [option, bad])
+
+
 def test_curves_take_the_task_from_the_run_config(runs, walk_run, tmp_path):
     """Both tasks log the same episode tags, so the panels follow config.json's task."""
     assert curves.run_task(walk_run) == "walk" and curves.run_task(runs / "waist") == "climb"

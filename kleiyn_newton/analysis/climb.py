@@ -43,9 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed-wall", type=float, default=0.90, help="the width every --vz climbs (default: 0.90)")
     p.add_argument("--vz", type=float, nargs="+", default=[0.2, 0.3, 0.4, 0.5],
                    help="commanded speeds on --speed-wall [m/s] (default: 0.2 0.3 0.4 0.5)")
-    p.add_argument("--roughness", type=float, nargs="+", default=None, metavar="R",
-                   help="wall roughness amplitudes [m] (default: 0 and the last training level's)")
-    add_wall_args(p)
+    add_wall_args(p, several_roughness=True)
     add_env_overrides_arg(p, "e.g. \"env.randomization.foot_friction=(0.7,0.95)\" for a run trained on other "
                              "friction")
     add_evaluation_args(p, 10.0)
@@ -164,9 +162,7 @@ def target_line(rows: list[dict]) -> str:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     check_evaluation_args(args)
-    check_within("--wall-width", args.wall_width, T.EVAL_WIDTH_RANGE, "the chimney terrain")
     check_within("--speed-wall", args.speed_wall, T.EVAL_WIDTH_RANGE, "the chimney terrain")
-    check_within("--roughness", args.roughness, T.EVAL_ROUGHNESS_RANGE, "the chimney terrain")
     check_env_overrides(args.set)
     check_wall_args(args)
     device = load_stack(args.device)

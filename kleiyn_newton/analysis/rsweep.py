@@ -42,8 +42,6 @@ def main(argv: list[str] | None = None) -> int:
                    help="a policy: label and checkpoint or run directory (repeat)")
     p.add_argument("--wall-width", type=float, default=0.90)
     p.add_argument("--vz", type=float, default=0.5)
-    p.add_argument("--roughness", type=float, default=None, metavar="R",
-                   help="wall roughness amplitude [m] (default: the last training level's)")
     add_wall_args(p)
     add_evaluation_args(p, 10.0)
     args = p.parse_args(argv)

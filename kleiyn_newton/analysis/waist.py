@@ -36,8 +36,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--wall-width", type=float, nargs="+", default=[0.80, 0.90, 1.00, 1.10], metavar="W")
     p.add_argument("--vz", type=float, nargs="+", default=[0.2, 0.3, 0.4, 0.5])
     p.add_argument("--vz-trace", type=float, default=0.4, help="speed of the v_z(t) comparison (default: 0.4)")
-    p.add_argument("--roughness", type=float, default=None, metavar="R",
-                   help="wall roughness amplitude [m] (default: the last training level's)")
     add_wall_args(p)
     add_evaluation_args(p, 5.0, "seconds per episode (paper: 5)")
     return p
