@@ -84,12 +84,14 @@ def check_wall_args(args: argparse.Namespace) -> None:
 
 def add_evaluation_args(p: argparse.ArgumentParser, duration: float, duration_help: str | None = None) -> None:
     """The options every analysis command that evaluates policies shares: episode length, episodes per condition,
-    device, seed and output directory (check them with ``check_evaluation_args``)."""
+    device, seed, mean or sampled actions and output directory (check them with ``check_evaluation_args``)."""
     p.add_argument("--duration", type=float, default=duration,
                    help=duration_help or f"seconds per episode (default: {duration:g})")
     p.add_argument("--num-envs", type=int, default=64, help="episodes per condition (default: 64)")
     p.add_argument("--device", default=None, help="cuda, cuda:N or cpu (default: cuda if available)")
     p.add_argument("--seed", type=int, default=1, help="random seed of the evaluation (default: 1)")
+    p.add_argument("--stochastic", action="store_true",
+                   help="sample actions from each policy's distribution, as training does (default: its mean)")
     p.add_argument("--out", default="docs", help="output directory (default: docs)")
 
 

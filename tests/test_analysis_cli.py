@@ -105,6 +105,29 @@ def test_climbing_evaluations_refuse_walls_the_terrain_cannot_build(command):
             command.main(required + [option, bad])
 
 
+def test_evaluations_sample_the_actions_when_asked(runs, walk_run, tmp_path, monkeypatch):
+    """--stochastic reaches every analysis's rollouts (evaluation.load_policy then samples the checkpoint's action
+    distribution; tests/test_cli.py checks that sampling); without it, the mean actions."""
+    from kleiyn_newton import evaluation as ev
+
+    asked = []
+
+    def record(*args, stochastic, **kwargs):
+        asked.append(stochastic)
+        raise StopIteration  # nothing to simulate: only the request matters
+
+    monkeypatch.setattr(ev, "climb_condition", record)
+    monkeypatch.setattr(ev, "walk_condition", record)
+    waist_run = str(runs / "waist")
+    for command, required in ((climb, ["--checkpoint", waist_run]), (walk, ["--checkpoint", str(walk_run)]),
+                              (waist, ["--waist", waist_run, "--no-waist", str(runs / "no_waist")]),
+                              (rsweep, ["--run", f"a={waist_run}"]), (checkpoints, [waist_run])):
+        for extra in ([], ["--stochastic"]):
+            with pytest.raises(StopIteration):
+                command.main(required + ["--device", "cpu", "--out", str(tmp_path)] + extra)
+            assert asked.pop() == bool(extra), command.__name__
+
+
 def test_curves_take_the_task_from_the_run_config(runs, walk_run, tmp_path):
     """Both tasks log the same episode tags, so the panels follow config.json's task."""
     assert curves.run_task(walk_run) == "walk" and curves.run_task(runs / "waist") == "climb"

@@ -94,7 +94,7 @@ def evaluate(ckpt: Path, train_env: EnvConfig, train_cfg: dict, args, device: st
         env, _, trace = ev.climb_condition(
             ckpt, train_env, train_cfg, args.wall_width, [args.vz], num_envs=args.num_envs, duration=args.duration,
             device=device, seed=args.seed, radius=args.radius, roughness=args.roughness,
-            braced_starts=args.braced_starts, cache=CACHE_DIR)
+            braced_starts=args.braced_starts, stochastic=args.stochastic, cache=CACHE_DIR)
     del env
     return ev.climb_metrics(trace, np.arange(args.num_envs))
 
@@ -164,6 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     start = f"{100 * args.braced_starts:.0f} % braced starts" if args.braced_starts else "from the floor"
     title = (f"{args.wall_width:.2f} m walls, r = {args.radius} m, roughness {1000 * args.roughness:.0f} mm, "
              f"v_z_ref {args.vz} m/s, {start}, {args.num_envs} episodes of {args.duration:g} s"
+             + (", sampled actions" if args.stochastic else "")
              + (f", {' '.join(args.set)}" if args.set else ""))
     fig = plot(rows, title, out / f"{args.name}.png")
     from kleiyn_newton import evaluation as ev  # noqa: PLC0415

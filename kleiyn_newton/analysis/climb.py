@@ -76,7 +76,7 @@ def evaluate(ckpt: Path, args, device: str) -> tuple[list[dict], dict]:
             env, _, trace = ev.climb_condition(
                 ckpt, train_env, train_cfg, width, speeds, num_envs=args.num_envs, duration=args.duration,
                 device=device, seed=args.seed, roughness=rough, boxes=args.boxes, wall_seeds=args.wall_seeds,
-                first_wall_seed=args.first_wall_seed, cache=CACHE_DIR)
+                first_wall_seed=args.first_wall_seed, stochastic=args.stochastic, cache=CACHE_DIR)
             for k, vz in enumerate(speeds):
                 sel = ev.speed_worlds(k, args.num_envs)
                 chimney = env.table.column[trace["cell0"][sel]]  # chimney c has seed S + c
@@ -181,6 +181,7 @@ def main(argv: list[str] | None = None) -> int:
                           out / "climb_speeds.png")]
     ev.write_json(out / "climb.json", {"checkpoint": str(ckpt), "episodes_per_condition": args.num_envs,
                                        "duration_s": args.duration, "device": device, "overrides": args.set,
+                                       "stochastic": args.stochastic,
                                        "terrain": "boxes" if args.boxes else "meshes",
                                        "wall_seeds": args.wall_seeds, "first_wall_seed": args.first_wall_seed,
                                        "rows": rows})

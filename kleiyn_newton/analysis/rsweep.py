@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
                                          num_envs=args.num_envs, duration=args.duration, device=device,
                                          seed=args.seed, cache=CACHE_DIR, roughness=args.roughness,
                                          boxes=args.boxes, wall_seeds=args.wall_seeds,
-                                         first_wall_seed=args.first_wall_seed)
+                                         first_wall_seed=args.first_wall_seed, stochastic=args.stochastic)
         m = ev.climb_metrics(trace, all_rows)
         rows.append({"label": label, "checkpoint": str(ckpt), "fixed_radius": train_env.fixed_radius,
                      "iterations": int(tr.read_checkpoint(ckpt).get("iter", 0)) + 1,
@@ -73,6 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     fig = ev.plot_climb(groups, out / "rsweep_z.png")
     ev.write_json(out / "rsweep.json", {"wall_width_m": args.wall_width, "vz_ref_mps": args.vz,
                                         "duration_s": args.duration, "device": device, "roughness_m": args.roughness,
+                                        "stochastic": args.stochastic,
                                         "terrain": "boxes" if args.boxes else "meshes",
                                         "wall_seeds": args.wall_seeds, "first_wall_seed": args.first_wall_seed,
                                         "rows": rows})

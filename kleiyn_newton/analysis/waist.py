@@ -57,7 +57,8 @@ def evaluate(ckpts: dict[str, Path], args, device: str) -> tuple[list[dict], dic
             env, _, trace = ev.climb_condition(
                 ckpt, train_env, train_cfg, width, args.vz, num_envs=args.num_envs, duration=args.duration,
                 device=device, seed=args.seed, torques=True, cache=CACHE_DIR, roughness=args.roughness,
-                boxes=args.boxes, wall_seeds=args.wall_seeds, first_wall_seed=args.first_wall_seed)
+                boxes=args.boxes, wall_seeds=args.wall_seeds, first_wall_seed=args.first_wall_seed,
+                stochastic=args.stochastic)
             for k, vz in enumerate(args.vz):
                 sel = ev.speed_worlds(k, args.num_envs)
                 tau = ev.torque_stats(trace, sel)
@@ -166,6 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     ev.write_json(out / "waist.json", {"checkpoints": {k: str(v) for k, v in ckpts.items()},
                                        "episodes_per_condition": args.num_envs, "duration_s": args.duration,
                                        "device": device, "roughness_m": args.roughness,
+                                       "stochastic": args.stochastic,
                                        "terrain": "boxes" if args.boxes else "meshes", "wall_seeds": args.wall_seeds,
                                        "first_wall_seed": args.first_wall_seed, "rows": rows})
     print(markdown(rows, args.wall_width, args.vz))

@@ -50,7 +50,8 @@ def evaluate(ckpt: Path, args, device: str) -> tuple[list[dict], dict]:
     for ground, speeds in (("flat", args.vx), *((s, args.stairs_vx) for s in STAIRS)):
         env, _, trace, command = ev.walk_condition(
             ckpt, train_env, train_cfg, speeds, num_envs=args.num_envs, duration=args.duration, device=device,
-            seed=args.seed, ground=ground, step_height=args.step_height, cache=CACHE_DIR)
+            seed=args.seed, ground=ground, step_height=args.step_height, stochastic=args.stochastic,
+            cache=CACHE_DIR)
         for k, vx in enumerate(speeds):
             sel = ev.speed_worlds(k, args.num_envs)
             row = {"ground": ground, "vx_ref_mps": vx, **ev.walk_metrics(trace, sel, command)}
@@ -131,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     figs = [plot_tracking(rows, out / "walk_tracking.png"),
             plot_stairs(traces, args.stairs_vx, args.num_envs, args.step_height, out / "walk_stairs.png")]
     ev.write_json(out / "walk.json", {"checkpoint": str(ckpt), "episodes_per_condition": args.num_envs,
-                                      "duration_s": args.duration, "device": device, "rows": rows})
+                                      "duration_s": args.duration, "device": device,
+                                      "stochastic": args.stochastic, "rows": rows})
     print(markdown(rows))
     print(PAPER)
     print("wrote " + ", ".join(str(f) for f in figs) + f", {out / 'walk.json'}")
