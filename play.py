@@ -29,8 +29,8 @@ from pathlib import Path
 
 from kleiyn_newton import terrain as T
 from kleiyn_newton.cli import (
-    ArgumentParser, UserError, add_env_overrides_arg, add_wall_args, check_braced_share, check_env_overrides,
-    check_wall_args, check_within, load_stack, run_main,
+    ArgumentParser, UserError, add_env_overrides_arg, add_stochastic_arg, add_wall_args, check_braced_share,
+    check_env_overrides, check_wall_args, check_within, load_stack, run_main,
 )
 
 
@@ -56,8 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-waist", action="store_true", default=None, help="default: the run's robot variant")
     p.add_argument("--disturbances", action="store_true", help="keep training's pushes and external wrench")
     add_wall_args(p, prefix="climb: ")  # --roughness, --boxes, --wall-seeds, --first-wall-seed
-    p.add_argument("--stochastic", action="store_true",
-                   help="sample actions from the policy's distribution, as training does (default: its mean)")
+    add_stochastic_arg(p)
     p.add_argument("--braced-starts", type=float, default=0.0, metavar="SHARE",
                    help="climb: share of episodes that start braced on the walls (default 0: standing on the floor, "
                         "the paper's start, also for a policy trained with braced starts)")

@@ -90,9 +90,14 @@ def add_evaluation_args(p: argparse.ArgumentParser, duration: float, duration_he
     p.add_argument("--num-envs", type=int, default=64, help="episodes per condition (default: 64)")
     p.add_argument("--device", default=None, help="cuda, cuda:N or cpu (default: cuda if available)")
     p.add_argument("--seed", type=int, default=1, help="random seed of the evaluation (default: 1)")
-    p.add_argument("--stochastic", action="store_true",
-                   help="sample actions from each policy's distribution, as training does (default: its mean)")
+    add_stochastic_arg(p)
     p.add_argument("--out", default="docs", help="output directory (default: docs)")
+
+
+def add_stochastic_arg(p: argparse.ArgumentParser) -> None:
+    """--stochastic, for play.py and every evaluating analysis: how the evaluated policies act."""
+    p.add_argument("--stochastic", action="store_true",
+                   help="sample actions from the policy's distribution, as training does (default: its mean)")
 
 
 def check_evaluation_args(args: argparse.Namespace) -> None:
