@@ -143,7 +143,9 @@ def main(argv: list[str] | None = None) -> int:
     meta = {"task": env_cfg.task, "env": tr.env_config_to_dict(env_cfg), "train": train_cfg}
     if rank == 0:
         run_dir.mkdir(parents=True, exist_ok=True)
-        tr.save_config(run_dir, env_cfg, train_cfg, {"argv": sys.argv if argv is None else ["train.py", *argv]})
+        tr.save_config(run_dir, env_cfg, train_cfg, {"argv": sys.argv if argv is None else ["train.py", *argv],
+                                                     "processes": world_size,
+                                                     "devices": tr.device_names(device, world_size)})
     deadline = None if args.time_limit is None else started + 60.0 * args.time_limit
     runner = tr.Runner(env, train_cfg, str(run_dir) if rank == 0 else None, env.device, meta=meta,
                        verbose=args.verbose, deadline=deadline)

@@ -233,6 +233,16 @@ def _open_dict(node: dict) -> bool:
     return all(isinstance(v, (int, float)) for v in node.values()) or all(isinstance(v, tuple) for v in node.values())
 
 
+def device_names(device: str, processes: int) -> list[str]:
+    """What each of a run's processes trains on, for its config.json: "cpu", or the card's name (under torchrun the
+    ranks of one host use cuda:0 .. cuda:K-1, as train.py requires)."""
+    if device == "cpu":
+        return ["cpu"] * processes
+    if processes == 1:
+        return [torch.cuda.get_device_name(torch.device(device))]
+    return [torch.cuda.get_device_name(k) for k in range(processes)]
+
+
 def save_config(run_dir: Path, env_cfg: EnvConfig, train_cfg: dict, extra: dict | None = None) -> Path:
     path = run_dir / RUN_CONFIG_FILE
     data = {"env": env_config_to_dict(env_cfg), "train": train_cfg, **(extra or {})}

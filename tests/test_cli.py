@@ -60,6 +60,7 @@ def test_train_writes_checkpoints_config_and_events(trained):
     cfg = json.loads((run / "config.json").read_text())
     assert cfg["env"]["task"] == task and cfg["env"]["num_envs"] == 8
     assert cfg["train"]["actor"]["hidden_dims"] == [512, 256, 128]
+    assert cfg["processes"] == 1 and cfg["devices"] == ["cpu"]  # analysis.scaling's K and card names
     tags = _scalar_tags(run)
     assert {"Perf/total_fps", "Loss/learning_rate", "Curriculum/level", "Episode/success"} <= tags
     assert any(t.startswith("Episode_Reward/") for t in tags)
