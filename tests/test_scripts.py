@@ -1,16 +1,20 @@
 """scripts/keep_run.sh: a chunk's archive kept under checkpoints/ with only its newest checkpoint, never replaced by
 an older one, and one-line errors on what is not such an archive. scripts/devbundle_resplit.sh: the GPU bundle
 re-split losslessly, and refused when it lacks one of pyproject's dependencies. scripts/devlite.sh: the trimmed branch
-for GPU calls."""
+for GPU calls. scripts/multigpu_scaling.sh: issue 9's runs and table, on CPU processes."""
 
 from __future__ import annotations
 
 import io
+import json
 import os
 import shutil
 import subprocess
 import tarfile
 from pathlib import Path
+
+import numpy as np
+import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -171,3 +175,40 @@ def test_devlite_branch_drops_docs_and_unnamed_runs_and_resplits_for_the_smaller
     sizes = [c.stat().st_size for c in sorted((tmp_path / ".devbundle").glob("p[0-9]*"))]
     assert sum(sizes) == len(blob)
     assert sizes[0] > 63 * mib - 31 * mib  # larger than a chunk beside the full tree (31 MiB) could be
+
+
+def _median_fps_past_the_first(run: Path) -> float:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    values = []
+    for events in run.glob("events.out.tfevents.*"):
+        acc = EventAccumulator(str(events))
+        acc.Reload()
+        values += [e.value for e in sorted(acc.Scalars("Perf/total_fps"), key=lambda e: e.step)]
+    return float(np.median(values[1:]))
+
+
+def test_multigpu_scaling_trains_every_k_and_tabulates_them(tmp_path):
+    """scripts/multigpu_scaling.sh (issue 9) on CPU processes: K = 1 and 2 torchrun runs of the same worlds per
+    process, each packed for keep_run.sh, and analysis.scaling's table of their samples/s; a second call refuses to
+    write into the runs the first one made."""
+    env = {**os.environ, "DEVICE": "cpu", "WORLDS": "4", "ITERATIONS": "3", "LOGDIR": str(tmp_path / "logs"),
+           "SCALING_SET": "env.episode_length_s=0.4"}  # episodes end inside an iteration: Episode/success is logged
+    out = tmp_path / "out"
+    done = subprocess.run(["bash", str(REPO / "scripts/multigpu_scaling.sh"), str(out), "10", "1", "2"], cwd=tmp_path,
+                          env=env, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    rows = json.loads((out / "scaling" / "scaling.json").read_text())["rows"]
+    assert [(r["processes"], r["devices"], r["worlds_per_process"]) for r in rows] == [
+        (1, ["cpu"], 4), (2, ["cpu", "cpu"], 4)]
+    for r in rows:  # the median of rsl-rl's logged samples/s, read here from the events, past the first iteration
+        assert r["samples_per_s"] == pytest.approx(_median_fps_past_the_first(Path(r["run"])))
+        assert r["efficiency"] == pytest.approx(r["samples_per_s"] / r["processes"] / rows[0]["samples_per_s"])
+    assert (out / "scaling" / "scaling.png").stat().st_size > 0
+    for k in (1, 2):
+        with tarfile.open(out / f"climb_k{k}.tgz") as tar:
+            names = tar.getnames()
+        assert f"climb/k{k}/config.json" in names and f"climb/k{k}/model_2.pt" in names
+    again = subprocess.run(["bash", str(REPO / "scripts/multigpu_scaling.sh"), str(tmp_path / "out2"), "10", "2"],
+                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60)
+    assert again.returncode != 0 and "exists" in again.stderr and len(again.stderr.strip().splitlines()) == 1
