@@ -17,7 +17,7 @@ from kleiyn_newton.cli import UserError  # noqa: E402
 
 
 def _run(root: Path, name: str, processes: int, worlds: int, fps: list[float], success: list[float],
-         task: str = "climb") -> Path:
+         task: str = "climb", card: str = "card") -> Path:
     """A run directory as train.py leaves it: config.json and the scalars the analysis reads, one value per
     iteration; every iteration takes 0.5 s of collection and 0.25 s of update."""
     from torch.utils.tensorboard import SummaryWriter
@@ -25,7 +25,7 @@ def _run(root: Path, name: str, processes: int, worlds: int, fps: list[float], s
     run = root / name
     run.mkdir(parents=True)
     (run / "config.json").write_text(json.dumps({"env": {"task": task, "num_envs": worlds}, "train": {},
-                                                 "processes": processes, "devices": ["card"] * processes}))
+                                                 "processes": processes, "devices": [card] * processes}))
     writer = SummaryWriter(log_dir=str(run))
     for it, (f, s) in enumerate(zip(fps, success, strict=True)):
         writer.add_scalar("Perf/total_fps", f, it)
@@ -64,17 +64,22 @@ def test_scaling_curve_puts_each_iteration_at_its_cumulative_training_time(tmp_p
     assert list(values) == pytest.approx([0.0, 0.5, 1.0])
 
 
-@pytest.mark.parametrize("case", ["worlds", "no_single", "task", "tag", "skip"])
+REFUSALS = {  # case -> (the second run's K, worlds, task, card; the options; what the one-line error says)
+    "worlds": ((2, 32, "climb", "card"), [], "worlds per GPU"),
+    "no_single": ((2, 64, "climb", "card"), [], "no run with K = 1"),
+    "same_k": ((1, 64, "climb", "card"), [], "the same K"),
+    "cards": ((2, 64, "climb", "other card"), [], "different devices"),
+    "task": ((2, 64, "walk", "card"), [], "different tasks"),
+    "tag": ((2, 64, "climb", "card"), ["--tag", "Episode/none"], "logged no Episode/none"),
+    "skip": ((2, 64, "climb", "card"), ["--skip", "2"], "leaves none"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(REFUSALS))
 def test_scaling_refuses_runs_it_cannot_compare(tmp_path, case):
+    (k, worlds, task, card), options, message = REFUSALS[case]
     one = _run(tmp_path, "k1", 1, 64, [1000, 1000], [0.0, 0.1])
-    other = {
-        "worlds": lambda: _run(tmp_path, "k2", 2, 32, [1800, 1800], [0.0, 0.1]),  # not the same worlds per GPU
-        "no_single": lambda: _run(tmp_path, "k2", 2, 64, [1800, 1800], [0.0, 0.1]),
-        "task": lambda: _run(tmp_path, "k2", 2, 64, [1800, 1800], [0.0, 0.1], task="walk"),
-        "tag": lambda: _run(tmp_path, "k2", 2, 64, [1800, 1800], [0.0, 0.1]),
-        "skip": lambda: _run(tmp_path, "k2", 2, 64, [1800, 1800], [0.0, 0.1]),
-    }[case]()
+    other = _run(tmp_path, "other", k, worlds, [1800, 1800, 1800], [0.0, 0.1, 0.2], task=task, card=card)
     runs = [str(other)] if case == "no_single" else [str(one), str(other)]
-    extra = {"tag": ["--tag", "Episode/none"], "skip": ["--skip", "2"]}.get(case, [])
-    with pytest.raises(UserError):
-        scaling.main([*runs, "--out", str(tmp_path / "out"), *extra])
+    with pytest.raises(UserError, match=message):
+        scaling.main([*runs, "--out", str(tmp_path / "out"), *options])

@@ -57,10 +57,17 @@ def throughput(scalars: dict, skip: int, run_dir: Path) -> tuple[float, int]:
 
 def scaling_rows(runs: list[dict]) -> list[dict]:
     """The table's rows, by K: each run's samples/s (``samples_per_s``) per GPU and the efficiency against the K = 1
-    run, which must be there; every run must step the same worlds per GPU (the issue's comparison)."""
+    run, which must be there; one run per K, each stepping the same worlds per GPU on the same kind of card (the
+    issue's comparison)."""
     worlds = {run["worlds_per_process"] for run in runs}
     if len(worlds) > 1:
         raise UserError(f"the runs step {sorted(worlds)} worlds per GPU: compare runs with the same worlds per GPU")
+    ks = [run["processes"] for run in runs]
+    if len(set(ks)) < len(ks):
+        raise UserError(f"two runs with the same K among K = {sorted(ks)}: give one run per K")
+    cards = {name for run in runs for name in run["devices"]}
+    if len(cards) > 1:
+        raise UserError(f"the runs trained on different devices ({', '.join(sorted(cards))}): compare one kind of card")
     single = [run["samples_per_s"] for run in runs if run["processes"] == 1]
     if not single:
         raise UserError("no run with K = 1 (one process): the efficiency is relative to it")
@@ -87,11 +94,18 @@ def plot(curves: list[tuple[dict, np.ndarray, np.ndarray]], tag: str, out: Path,
     return save(fig, out)
 
 
+def run_hours(scalars: dict, run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
+    """analysis.curves.training_hours, or a one-line error for a run that logged no timings."""
+    if not {"Perf/collection_time", "Perf/learning_time"} <= scalars.keys():
+        raise UserError(f"{run_dir} logged no Perf/collection_time and Perf/learning_time")
+    return training_hours(scalars)
+
+
 def curve(scalars: dict, tag: str, run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     """(training minutes, values) of ``tag`` at the iterations that logged it."""
     if tag not in scalars:
         raise UserError(f"{run_dir} logged no {tag} (pick another --tag)")
-    steps, hours = training_hours(scalars)
+    steps, hours = run_hours(scalars, run_dir)
     tag_steps, values, _ = scalars[tag]
     keep = np.isin(tag_steps, steps)
     return hours[np.searchsorted(steps, tag_steps[keep])] * 60.0, values[keep]
@@ -121,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
         minutes, values = curve(scalars, args.tag, r)
         curves.append((layout, minutes, values))
         runs.append({**layout, "samples_per_s": fps, "median_over_iterations": n,
-                     "training_minutes": float(minutes[-1]) if len(minutes) else 0.0, "tag": args.tag,
+                     "training_minutes": float(run_hours(scalars, r)[1][-1] * 60.0), "tag": args.tag,
                      "last_window_mean": float(values[-args.window:].mean()) if len(values) else None})
     if len({run["task"] for run in runs}) > 1:
         raise UserError(f"the runs train different tasks: {sorted({run['task'] for run in runs})}")
