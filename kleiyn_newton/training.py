@@ -235,12 +235,13 @@ def _open_dict(node: dict) -> bool:
 
 def device_names(device: str, processes: int) -> list[str]:
     """What each of a run's processes trains on, for its config.json: "cpu", or the card's name (under torchrun the
-    ranks of one host use cuda:0 .. cuda:K-1, as train.py requires)."""
+    ranks of one host use cuda:0 .. cuda:K-1, as train.py requires; of several hosts, this host's are named)."""
     if device == "cpu":
         return ["cpu"] * processes
     if processes == 1:
         return [torch.cuda.get_device_name(torch.device(device))]
-    return [torch.cuda.get_device_name(k) for k in range(processes)]
+    local = int(os.environ.get("LOCAL_WORLD_SIZE", processes))
+    return [torch.cuda.get_device_name(k) for k in range(local)]
 
 
 def save_config(run_dir: Path, env_cfg: EnvConfig, train_cfg: dict, extra: dict | None = None) -> Path:
