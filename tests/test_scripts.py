@@ -10,6 +10,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 import tarfile
 from pathlib import Path
 
@@ -192,8 +193,11 @@ def test_multigpu_scaling_trains_every_k_and_tabulates_them(tmp_path):
     """scripts/multigpu_scaling.sh (issue 9) on CPU processes: K = 1 and 2 torchrun runs of the same worlds per
     process, each packed for keep_run.sh, and analysis.scaling's table of their samples/s; a second call refuses to
     write into the runs the first one made."""
-    env = {**os.environ, "DEVICE": "cpu", "WORLDS": "4", "ITERATIONS": "3", "LOGDIR": str(tmp_path / "logs"),
-           "SCALING_SET": "env.episode_length_s=0.4"}  # episodes end inside an iteration: Episode/success is logged
+    # this interpreter's python for the script's; episodes end inside an iteration (Episode/success is logged); an
+    # item with brackets, as the recipe's have, reaches train.py as one word
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}", "DEVICE": "cpu",
+           "WORLDS": "4", "ITERATIONS": "3", "LOGDIR": str(tmp_path / "logs"), "SESSION_S": "100000",
+           "SCALING_SET": "env.episode_length_s=0.4 env.randomization.foot_friction=(0.8,0.9)"}
     out = tmp_path / "out"
     done = subprocess.run(["bash", str(REPO / "scripts/multigpu_scaling.sh"), str(out), "10", "1", "2"], cwd=tmp_path,
                           env=env, capture_output=True, text=True, timeout=900)
@@ -205,6 +209,9 @@ def test_multigpu_scaling_trains_every_k_and_tabulates_them(tmp_path):
         assert r["samples_per_s"] == pytest.approx(_median_fps_past_the_first(Path(r["run"])))
         assert r["efficiency"] == pytest.approx(r["samples_per_s"] / r["processes"] / rows[0]["samples_per_s"])
     assert (out / "scaling" / "scaling.png").stat().st_size > 0
+    assert "| 2 | cpu, cpu | 4 |" in (out / "scaling.log").read_text()  # the table, flushed into the log
+    cfg = json.loads((tmp_path / "logs" / "climb" / "k2" / "config.json").read_text())
+    assert cfg["env"]["randomization"]["foot_friction"] == [0.8, 0.9] and cfg["processes"] == 2
     for k in (1, 2):
         with tarfile.open(out / f"climb_k{k}.tgz") as tar:
             names = tar.getnames()
@@ -212,3 +219,6 @@ def test_multigpu_scaling_trains_every_k_and_tabulates_them(tmp_path):
     again = subprocess.run(["bash", str(REPO / "scripts/multigpu_scaling.sh"), str(tmp_path / "out2"), "10", "2"],
                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60)
     assert again.returncode != 0 and "exists" in again.stderr and len(again.stderr.strip().splitlines()) == 1
+    too_long = subprocess.run(["bash", str(REPO / "scripts/multigpu_scaling.sh"), str(tmp_path / "out3"), "5", "3",
+                               "4"], cwd=tmp_path, env={**env, "SESSION_S": "540"}, capture_output=True, text=True)
+    assert too_long.returncode == 2 and "exceed" in too_long.stderr  # 2 x 5 minutes do not fit one GPU call
