@@ -59,7 +59,8 @@ def test_scaling_table_and_curve_match_the_hand_computed_values(tmp_path, capsys
 
 def test_scaling_curve_puts_each_iteration_at_its_cumulative_training_time(tmp_path):
     run = _run(tmp_path, "k1", 1, 8, [1, 1, 1], [0.0, 0.5, 1.0])
-    minutes, values = scaling.curve(scaling.read_scalars(run), "Episode/success", run)
+    scalars = scaling.read_scalars(run)
+    minutes, values = scaling.curve(scalars, "Episode/success", run, *scaling.run_hours(scalars, run))
     assert list(minutes) == pytest.approx([0.75 / 60, 1.5 / 60, 2.25 / 60])
     assert list(values) == pytest.approx([0.0, 0.5, 1.0])
 

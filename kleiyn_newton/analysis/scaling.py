@@ -57,8 +57,11 @@ def throughput(scalars: dict, skip: int, run_dir: Path) -> tuple[float, int]:
 
 def scaling_rows(runs: list[dict]) -> list[dict]:
     """The table's rows, by K: each run's samples/s (``samples_per_s``) per GPU and the efficiency against the K = 1
-    run, which must be there; one run per K, each stepping the same worlds per GPU on the same kind of card (the
-    issue's comparison)."""
+    run, which must be there; one run per K, each of one task, stepping the same worlds per GPU on the same kind of
+    card (the issue's comparison)."""
+    tasks = {run["task"] for run in runs}
+    if len(tasks) > 1:
+        raise UserError(f"the runs train different tasks: {sorted(tasks)}")
     worlds = {run["worlds_per_process"] for run in runs}
     if len(worlds) > 1:
         raise UserError(f"the runs step {sorted(worlds)} worlds per GPU: compare runs with the same worlds per GPU")
@@ -101,11 +104,12 @@ def run_hours(scalars: dict, run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     return training_hours(scalars)
 
 
-def curve(scalars: dict, tag: str, run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
-    """(training minutes, values) of ``tag`` at the iterations that logged it."""
+def curve(scalars: dict, tag: str, run_dir: Path, steps: np.ndarray,
+          hours: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(training minutes, values) of ``tag`` at the iterations that logged it, placed by ``run_hours``' steps and
+    hours."""
     if tag not in scalars:
         raise UserError(f"{run_dir} logged no {tag} (pick another --tag)")
-    steps, hours = run_hours(scalars, run_dir)
     tag_steps, values, _ = scalars[tag]
     keep = np.isin(tag_steps, steps)
     return hours[np.searchsorted(steps, tag_steps[keep])] * 60.0, values[keep]
@@ -132,13 +136,12 @@ def main(argv: list[str] | None = None) -> int:
     for r in run_dirs:
         layout, scalars = run_layout(r), read_scalars(r)
         fps, n = throughput(scalars, args.skip, r)
-        minutes, values = curve(scalars, args.tag, r)
+        steps, hours = run_hours(scalars, r)
+        minutes, values = curve(scalars, args.tag, r, steps, hours)
         curves.append((layout, minutes, values))
         runs.append({**layout, "samples_per_s": fps, "median_over_iterations": n,
-                     "training_minutes": float(run_hours(scalars, r)[1][-1] * 60.0), "tag": args.tag,
+                     "training_minutes": float(hours[-1] * 60.0), "tag": args.tag,
                      "last_window_mean": float(values[-args.window:].mean()) if len(values) else None})
-    if len({run["task"] for run in runs}) > 1:
-        raise UserError(f"the runs train different tasks: {sorted({run['task'] for run in runs})}")
     rows = scaling_rows(runs)
     out = Path(args.out)
     figure = plot(curves, args.tag, out / "scaling.png", args.window)
