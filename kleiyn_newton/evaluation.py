@@ -275,11 +275,18 @@ def joint_load(tr: dict, rows: np.ndarray, joints=None) -> dict[str, dict]:
 CLIMB_MIN_GAIN_M = 0.3
 
 
+def _tracking_score_or_none(tr: dict, rows: np.ndarray) -> float | None:
+    """tracking_score, or None where the rows have no scored step (no rows, or a task without the tracking term)."""
+    return tracking_score(tr, rows) if np.isfinite(tr["track"][:, rows][tr["alive"][:, rows]]).any() else None
+
+
 def climb_metrics(tr: dict, rows: np.ndarray) -> dict:
     """The paper's climbing metrics over the worlds in ``rows``. The climbing speed is each episode's height gain
     by its highest point (3 m once it succeeded) over the time it took, averaged over the episodes that gained at
     least ``CLIMB_MIN_GAIN_M`` (None if none did). Where the falls happen: the mean highest waist of the episodes
-    that fell and the mean time they fell at (None without falls)."""
+    that fell and the mean time they fell at (None without falls). The tracking score's f is unbounded below (its
+    -0.6 x^2 term), so the steps of one fall from high up can outweigh every other episode: the score of the episodes
+    that did not fall comes beside it (None if all fell)."""
     dt, h = tr["dt"], tr["success_height"]
     alive = tr["alive"][:, rows]
     z = np.where(alive, tr["z"][:, rows], -np.inf)
@@ -299,7 +306,8 @@ def climb_metrics(tr: dict, rows: np.ndarray) -> dict:
         "time_to_3m_s": float(t_end[success].mean()) if success.any() else None,
         "mean_climb_speed_mps": float(speed.mean()) if climbed.any() else None,
         "climbed": int(climbed.sum()),
-        "tracking_score": tracking_score(tr, rows) if np.isfinite(tr["track"][:, rows][alive]).any() else None,
+        "tracking_score": _tracking_score_or_none(tr, rows),
+        "tracking_score_without_falls": _tracking_score_or_none(tr, rows[~fell]),
         "falls": int(fell.sum()),
         "fall_height_m": float(max_z[fell].mean()) if fell.any() else None,
         "time_to_fall_s": float(t_end[fell].mean()) if fell.any() else None,

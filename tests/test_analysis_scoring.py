@@ -77,6 +77,18 @@ def test_fall_height_and_time_are_the_fallen_episodes():
     assert m["fall_height_m"] == pytest.approx(1.0) and m["time_to_fall_s"] == pytest.approx(1.5)
 
 
+def test_tracking_score_without_falls_leaves_out_the_fallen_episodes():
+    """World 1 falls (its steps score 0.5, -0.1, 0.3, 0.1): the score without falls is world 0's alone, (0.2 + 0.4) / 2;
+    with every episode fallen there is none."""
+    tr = _trace()
+    tr["fell"] = np.array([False, True])
+    m = ev.climb_metrics(tr, np.array([0, 1]))
+    assert m["tracking_score"] == pytest.approx((0.2 + 0.4 + 0.5 - 0.1 + 0.3 + 0.1) / 6)
+    assert m["tracking_score_without_falls"] == pytest.approx((0.2 + 0.4) / 2)
+    tr["fell"] = np.array([True, True])
+    assert ev.climb_metrics(tr, np.array([0, 1]))["tracking_score_without_falls"] is None
+
+
 def test_climb_speed_leaves_out_episodes_that_did_not_climb():
     """A settling bump after the spawn (world 1 here: 5 cm in the first 0.5 s step, 0.1 m/s) is below
     CLIMB_MIN_GAIN_M: it must not count as a climb; with no episode climbing there is no speed to report."""

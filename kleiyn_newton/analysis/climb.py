@@ -7,7 +7,8 @@ the roughness as steps); --wall-seeds K shares each condition's episodes between
 
     python -m kleiyn_newton.analysis.climb --checkpoint checkpoints/climb/RUN
 
-Per condition: success rate (waist at 3 m), time to 3 m, mean climbing speed, the paper's tracking score, falls.
+Per condition: success rate (waist at 3 m), time to 3 m, mean climbing speed, the paper's tracking score (and that of
+the episodes that did not fall: one fall from high up can outweigh the rest), falls.
 Writes into --out (default docs/): climb_widths.png (success and speed per width), climb_zt.png (z(t) and v_z(t) per
 width at 0.5 m/s), climb_speeds.png (z(t) and v_z(t) on the 0.90 m wall per speed), climb.json, and prints the table
 (Markdown) and whether the issue's target holds (0.90 m at 0.5 m/s: >= 90 % success, >= 0.3 m/s).
@@ -134,13 +135,15 @@ def _fmt(value, spec: str) -> str:
 def markdown(rows: list[dict]) -> str:
     seeds = max(len(r.get("success_per_wall_seed", [])) for r in rows) > 1  # --wall-seeds: each seed's share too
     out = ["| roughness [mm] | wall [mm] | v_z_ref [m/s] | success | time to 3 m [s] | climbing speed [m/s] | "
-           "tracking score | falls | highest waist of the falls [m] |" + (" success per wall seed |" if seeds else ""),
+           "tracking score (without falls) | falls | highest waist of the falls [m] |"
+           + (" success per wall seed |" if seeds else ""),
            "|---|---|---|---|---|---|---|---|---|" + ("---|" if seeds else "")]
     for r in rows:
         out.append(f"| {1000 * r['roughness_m']:.0f} | {1000 * r['wall_width_m']:.0f} | {r['vz_ref_mps']:.1f} | "
                    f"{r['success_rate']:.2f} | {_fmt(r['time_to_3m_s'], '.2f')} | "
                    f"{_fmt(r['mean_climb_speed_mps'], '.3f')} | "
-                   f"{_fmt(r['tracking_score'], '.3f')} | {r['falls']}/{r['episodes']} | "
+                   f"{_fmt(r['tracking_score'], '.3f')} ({_fmt(r.get('tracking_score_without_falls'), '.3f')}) | "
+                   f"{r['falls']}/{r['episodes']} | "
                    f"{_fmt(r['fall_height_m'], '.2f')} |"
                    + (" " + " / ".join(f"{x:.2f}" for x in r["success_per_wall_seed"]) + " |" if seeds else ""))
     return "\n".join(out)
