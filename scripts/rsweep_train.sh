@@ -3,7 +3,8 @@
 # scratch on the recipe of scripts/climb_scratch.sh, the same seed, worlds and iteration budget.
 #   bash scripts/rsweep_train.sh ITERATIONS [train.py options ...]
 # (GPU chunks run the arms two at a time through scripts/gpu_session.sh instead: docs/training.md, "GPU chunk 12".
-# Its CGCL arm is checkpoints/climb/scratch_waist, the waist ablation's waist arm.)
+# Its CGCL arm is the waist ablation's waist arm, checkpoints/climb/scratch_waist, at 1710 iterations: in git at
+# 6c790a8, since the kept run went on to 2710.)
 set -euo pipefail
 iters="$1"; shift
 . scripts/climb_scratch.sh

@@ -85,6 +85,9 @@ def test_tracking_score_without_falls_leaves_out_the_fallen_episodes():
     m = ev.climb_metrics(tr, np.array([0, 1]))
     assert m["tracking_score"] == pytest.approx((0.2 + 0.4 + 0.5 - 0.1 + 0.3 + 0.1) / 6)
     assert m["tracking_score_without_falls"] == pytest.approx((0.2 + 0.4) / 2)
+    # rows in another order: the fallen world is still world 1, whatever its position among the rows
+    m = ev.climb_metrics(tr, np.array([1, 0]))
+    assert m["tracking_score_without_falls"] == pytest.approx((0.2 + 0.4) / 2)
     tr["fell"] = np.array([True, True])
     assert ev.climb_metrics(tr, np.array([0, 1]))["tracking_score_without_falls"] is None
 
@@ -123,3 +126,13 @@ def test_stairs_metrics_by_hand():
     assert up["stairs_success_rate"] == pytest.approx(1 / 3)  # world 1 got higher, but fell
     down = ev.stairs_metrics(tr, np.arange(3), 0.1, up=False)  # only world 2 went below its start, by 0.1 m
     assert down["steps_crossed"] == pytest.approx(1.0 / 3) and down["stairs_success_rate"] == 0.0
+
+
+def test_climb_table_shows_the_score_without_falls_beside_the_papers():
+    from kleiyn_newton.analysis.climb import markdown
+
+    row = {"roughness_m": 0.03, "wall_width_m": 0.9, "vz_ref_mps": 0.5, "success_rate": 0.5, "time_to_3m_s": 7.0,
+           "mean_climb_speed_mps": 0.3, "tracking_score": 0.25, "tracking_score_without_falls": 0.75, "falls": 1,
+           "episodes": 2, "fall_height_m": 2.0}
+    assert "| 0.250 (0.750) | 1/2 |" in markdown([row])
+    assert "| 0.250 (-) |" in markdown([{**row, "tracking_score_without_falls": None}])
