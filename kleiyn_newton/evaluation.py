@@ -242,6 +242,18 @@ def velocity_error_integral(tr: dict, rows: np.ndarray, vz_ref: float) -> float:
     return float(err.sum(axis=0).mean() * tr["dt"])
 
 
+def vz_spike(tr: dict, rows: np.ndarray, q: float = 95.0) -> float | None:
+    """How far the upward velocity spikes rise above the climb's typical speed (the paper's waist model shows
+    sharper ones at the stance-to-swing transitions): per episode the q-th percentile of v_z over its steps less
+    their median, averaged over the episodes (None without steps)."""
+    spikes = []
+    for w in rows:
+        vz = tr["vz"][tr["alive"][:, w], w]
+        if vz.size:
+            spikes.append(np.percentile(vz, q) - np.median(vz))
+    return float(np.mean(spikes)) if spikes else None
+
+
 def torque_stats(tr: dict, rows: np.ndarray) -> dict[str, np.ndarray]:
     """Per joint: the mean of |tau| over the episodes' steps and its peak (the largest |tau| of any step)."""
     mag = _alive_torque_magnitudes(tr, rows)

@@ -136,3 +136,15 @@ def test_climb_table_shows_the_score_without_falls_beside_the_papers():
            "episodes": 2, "fall_height_m": 2.0}
     assert "| 0.250 (0.750) | 1/2 |" in markdown([row])
     assert "| 0.250 (-) |" in markdown([{**row, "tracking_score_without_falls": None}])
+
+
+def test_vz_spike_is_each_episodes_percentile_above_its_median():
+    """World 0's alive steps: v_z 0.1, 0.3 (percentile 100 less median 0.2: 0.1); world 1's: 0.0, 0.2, 0.2, 1.0
+    (0.8 above its median 0.2). With q = 100 the percentile is the largest step."""
+    tr = _trace()
+    tr["vz"] = np.array([[0.1, 0.0], [0.3, 0.2], [5.0, 0.2], [5.0, 1.0]])
+    assert ev.vz_spike(tr, np.array([0, 1]), q=100) == pytest.approx((0.1 + 0.8) / 2)
+    # q = 50: the percentile is the median, no spike
+    assert ev.vz_spike(tr, np.array([1]), q=50) == pytest.approx(0.0)
+    tr["alive"][:] = False
+    assert ev.vz_spike(tr, np.array([0, 1])) is None

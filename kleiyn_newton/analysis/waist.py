@@ -1,8 +1,9 @@
 """Waist ablation (paper, "Waist ablation"): the policy with the active waist against the one trained with it
 locked, same rewards, algorithm and budget. Both climb chimneys of several widths at several commanded speeds; the
 tracking score (mean of the tracking-velocity term f(x, 0.01)) per condition is the paper's bar chart, v_z(t) at one
-speed shows the upward spikes at the stance-to-swing transitions, and the joint torques say whether the waist
-relieves the legs on narrow walls.
+speed shows the upward spikes at the stance-to-swing transitions (measured per condition: how far each episode's 95th
+percentile of v_z rises above its median), and the joint torques say whether the waist relieves the legs on narrow
+walls.
 
     python -m kleiyn_newton.analysis.waist --waist checkpoints/climb --no-waist checkpoints/climb_no_waist
 
@@ -24,7 +25,8 @@ from kleiyn_newton.cli import (
 )
 from kleiyn_newton.plotting import band, pyplot, save
 
-PAPER = "paper: the waist model scores higher on every wall, more so on narrower walls"
+PAPER = ("paper: the waist model scores higher on every wall, more so on narrower walls, and shows sharper upward "
+         "velocity spikes at the stance-to-swing transitions")
 MODELS = ("waist", "no_waist")
 
 
@@ -64,6 +66,7 @@ def evaluate(ckpts: dict[str, Path], args, device: str) -> tuple[list[dict], dic
                 tau = ev.torque_stats(trace, sel)
                 rows.append({"model": model, "wall_width_m": width, "vz_ref_mps": vz,
                              "tracking_score": ev.tracking_score(trace, sel),
+                             "vz_spike_mps": ev.vz_spike(trace, sel),
                              **{f"climb_{key}": v for key, v in ev.climb_metrics(trace, sel).items()},
                              "torque_mean": dict(zip(robot.JOINT_NAMES, tau["mean"].tolist())),
                              "torque_peak": dict(zip(robot.JOINT_NAMES, tau["peak"].tolist()))})
@@ -134,16 +137,22 @@ def plot_torques(rows: list[dict], widths, path: Path) -> Path:
     return save(fig, path)
 
 
+def _fmt(value) -> str:
+    return "-" if value is None else f"{value:.3f}"
+
+
 def markdown(rows: list[dict], widths, speeds) -> str:
-    out = ["| wall [mm] | v_z_ref [m/s] | score, waist | score, no waist | success, waist | success, no waist |",
-           "|---|---|---|---|---|---|"]
+    out = ["| wall [mm] | v_z_ref [m/s] | score, waist | score, no waist | success, waist | success, no waist | "
+           "v_z spike [m/s], waist | v_z spike [m/s], no waist |",
+           "|---|---|---|---|---|---|---|---|"]
     for width in widths:
         for vz in speeds:
             r = {m: next(x for x in rows if x["model"] == m and x["wall_width_m"] == width and x["vz_ref_mps"] == vz)
                  for m in MODELS}
             out.append(f"| {width * 1000:.0f} | {vz:.1f} | {r['waist']['tracking_score']:.3f} | "
                        f"{r['no_waist']['tracking_score']:.3f} | {r['waist']['climb_success_rate']:.2f} | "
-                       f"{r['no_waist']['climb_success_rate']:.2f} |")
+                       f"{r['no_waist']['climb_success_rate']:.2f} | {_fmt(r['waist'].get('vz_spike_mps'))} | "
+                       f"{_fmt(r['no_waist'].get('vz_spike_mps'))} |")
     return "\n".join(out)
 
 
