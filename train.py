@@ -172,6 +172,10 @@ def main(argv: list[str] | None = None) -> int:
         return code
     finally:
         signal.signal(signal.SIGTERM, previous)
+        # A process group left to the interpreter's exit can abort a rank there ("terminate called without an
+        # active exception" from gloo's threads, seen on CPU processes): close it while every thread is alive.
+        if torch.distributed.is_initialized():
+            torch.distributed.destroy_process_group()
     if rank == 0:
         print(f"done: {run_dir / f'model_{runner.current_learning_iteration}.pt'}", flush=True)
     return 0
