@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from kleiyn_newton import terrain as T
+from kleiyn_newton.analysis import format_or_dash
 from kleiyn_newton.cli import (
     ArgumentParser, UserError, add_env_overrides_arg, add_evaluation_args, check_braced_share, check_env_overrides,
     check_evaluation_args, check_within, load_stack, run_main,
@@ -128,7 +129,7 @@ def markdown(rows: list[dict]) -> str:
     out = ["| run | iteration | highest waist [m] | success | climbing speed [m/s] | falls |",
            "|---|---|---|---|---|---|"]
     for r in rows:
-        speed = "-" if r["mean_climb_speed_mps"] is None else f"{r['mean_climb_speed_mps']:.3f}"
+        speed = format_or_dash(r["mean_climb_speed_mps"])
         out.append(f"| {r['run']} | {r['iteration']} | {r['max_height_m']:.2f} | {r['success_rate']:.2f} | {speed} | "
                    f"{r['falls']}/{r['episodes']} |")
     return "\n".join(out)

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from kleiyn_newton import terrain as T
+from kleiyn_newton.analysis import format_or_dash
 from kleiyn_newton.cli import (
     ArgumentParser, UserError, add_env_overrides_arg, add_evaluation_args, add_wall_args, check_env_overrides,
     check_evaluation_args, check_wall_args, check_within, load_stack, run_main,
@@ -128,10 +129,6 @@ def trace_groups(traces: dict, rough: float, pick, num_envs: int) -> list:
     return groups
 
 
-def _fmt(value, spec: str) -> str:
-    return "-" if value is None else format(value, spec)
-
-
 def markdown(rows: list[dict]) -> str:
     seeds = max(len(r.get("success_per_wall_seed", [])) for r in rows) > 1  # --wall-seeds: each seed's share too
     out = ["| roughness [mm] | wall [mm] | v_z_ref [m/s] | success | time to 3 m [s] | climbing speed [m/s] | "
@@ -140,11 +137,11 @@ def markdown(rows: list[dict]) -> str:
            "|---|---|---|---|---|---|---|---|---|" + ("---|" if seeds else "")]
     for r in rows:
         out.append(f"| {1000 * r['roughness_m']:.0f} | {1000 * r['wall_width_m']:.0f} | {r['vz_ref_mps']:.1f} | "
-                   f"{r['success_rate']:.2f} | {_fmt(r['time_to_3m_s'], '.2f')} | "
-                   f"{_fmt(r['mean_climb_speed_mps'], '.3f')} | "
-                   f"{_fmt(r['tracking_score'], '.3f')} ({_fmt(r.get('tracking_score_without_falls'), '.3f')}) | "
+                   f"{r['success_rate']:.2f} | {format_or_dash(r['time_to_3m_s'], '.2f')} | "
+                   f"{format_or_dash(r['mean_climb_speed_mps'], '.3f')} | "
+                   f"{format_or_dash(r['tracking_score'])} ({format_or_dash(r.get('tracking_score_without_falls'))}) | "
                    f"{r['falls']}/{r['episodes']} | "
-                   f"{_fmt(r['fall_height_m'], '.2f')} |"
+                   f"{format_or_dash(r['fall_height_m'], '.2f')} |"
                    + (" " + " / ".join(f"{x:.2f}" for x in r["success_per_wall_seed"]) + " |" if seeds else ""))
     return "\n".join(out)
 
@@ -158,7 +155,7 @@ def target_line(rows: list[dict]) -> str:
     ok = all(r["success_rate"] >= TARGET["success_rate"]
              and (r["mean_climb_speed_mps"] or 0.0) >= TARGET["mean_climb_speed_mps"] for r in sel)
     got = "; ".join(f"roughness {1000 * r['roughness_m']:.0f} mm: success {r['success_rate']:.2f}, "
-                    f"climbing speed {_fmt(r['mean_climb_speed_mps'], '.3f')} m/s" for r in sel)
+                    f"climbing speed {format_or_dash(r['mean_climb_speed_mps'], '.3f')} m/s" for r in sel)
     return f"target (0.90 m at 0.5 m/s: >= 90 % success, >= 0.3 m/s) {'holds' if ok else 'not reached'}: {got}"
 
 

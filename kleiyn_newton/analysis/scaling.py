@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from kleiyn_newton.analysis import format_or_dash
 from kleiyn_newton.analysis.curves import read_scalars, smooth, training_hours
 from kleiyn_newton.cli import ArgumentParser, UserError, run_main
 from kleiyn_newton.paths import RUN_CONFIG_FILE
@@ -150,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{args.tag}, last {args.window} |")
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
-        last = "-" if r["last_window_mean"] is None else f"{r['last_window_mean']:.3f}"
+        last = format_or_dash(r["last_window_mean"])
         print(f"| {r['processes']} | {', '.join(r['devices'])} | {r['worlds_per_process']} | {r['samples_per_s']:,.0f} "
               f"| {r['samples_per_s_per_gpu']:,.0f} | {r['efficiency']:.2f} | {r['training_minutes']:.1f} | {last} |")
     print(f"wrote {figure}, {out / 'scaling.json'}")

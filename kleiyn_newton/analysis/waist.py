@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from kleiyn_newton.analysis import format_or_dash
 from kleiyn_newton.cli import (
     ArgumentParser, UserError, add_evaluation_args, add_wall_args, check_evaluation_args, check_wall_args, load_stack,
     run_main,
@@ -137,10 +138,6 @@ def plot_torques(rows: list[dict], widths, path: Path) -> Path:
     return save(fig, path)
 
 
-def _fmt(value) -> str:
-    return "-" if value is None else f"{value:.3f}"
-
-
 def markdown(rows: list[dict], widths, speeds) -> str:
     out = ["| wall [mm] | v_z_ref [m/s] | score, waist | score, no waist | success, waist | success, no waist | "
            "v_z spike [m/s], waist | v_z spike [m/s], no waist |",
@@ -151,8 +148,9 @@ def markdown(rows: list[dict], widths, speeds) -> str:
                  for m in MODELS}
             out.append(f"| {width * 1000:.0f} | {vz:.1f} | {r['waist']['tracking_score']:.3f} | "
                        f"{r['no_waist']['tracking_score']:.3f} | {r['waist']['climb_success_rate']:.2f} | "
-                       f"{r['no_waist']['climb_success_rate']:.2f} | {_fmt(r['waist'].get('vz_spike_mps'))} | "
-                       f"{_fmt(r['no_waist'].get('vz_spike_mps'))} |")
+                       f"{r['no_waist']['climb_success_rate']:.2f} | "
+                       f"{format_or_dash(r['waist'].get('vz_spike_mps'))} | "
+                       f"{format_or_dash(r['no_waist'].get('vz_spike_mps'))} |")
     return "\n".join(out)
 
 
