@@ -180,16 +180,17 @@ def test_play_writes_metrics_plots_recording_and_a_matching_export(trained, tmp_
     np.testing.assert_allclose(jit(obs["policy"]).detach().numpy(), expected, atol=1e-5, rtol=1e-5)
     # play.py --stochastic: actions drawn around that mean with the checkpoint's own action std (as in training).
     _, sampler = ev.load_policy(tr.find_checkpoint(run), env, train_cfg, stochastic=True)
+    torch.manual_seed(0)  # the draws' own seed: a 4-sigma outlier among 39 std estimates is rare, not impossible
     with torch.inference_mode():
-        draws = np.stack([sampler(obs).numpy() for _ in range(400)])  # draws x worlds x actions
+        draws = np.stack([sampler(obs).numpy() for _ in range(2000)])  # draws x worlds x actions
     checkpoint = torch.load(tr.find_checkpoint(run), weights_only=False)
     saved = checkpoint["actor_state_dict"]["distribution.std_param"]
     lo, hi = train_cfg["actor"]["distribution_cfg"]["std_range"]
     std = np.clip(saved.numpy(), lo, min(hi, _std_cap_reference(checkpoint["iter"])))  # the run's last cap
     assert std.max() < 0.5  # the cap, not the parameter (1.0)
     dev = draws - expected[None]
-    np.testing.assert_allclose(dev.mean(axis=0), 0.0, atol=4 * std.max() / np.sqrt(400))
-    np.testing.assert_allclose(dev.std(axis=0), np.broadcast_to(std, dev.shape[1:]), rtol=0.15)
+    np.testing.assert_allclose(dev.mean(axis=0), 0.0, atol=5 * std.max() / np.sqrt(len(draws)))
+    np.testing.assert_allclose(dev.std(axis=0), np.broadcast_to(std, dev.shape[1:]), rtol=0.1)  # 6 sigma
 
 
 def _cli(script: str, *args: str) -> subprocess.CompletedProcess:
