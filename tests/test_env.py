@@ -216,10 +216,23 @@ def test_walk_reward_terms(walk_env):
     b.first_contact.assign(first.astype(np.int32))
     b.fell.zero_()
     b.invalid.zero_()
-    contact = wp.zeros(n * CONTACT_BODIES, dtype=wp.vec3, device="cpu")
+    # Feet forces (rows PENALIZED..): none, on a tread (mostly vertical) or against a riser's face (mostly horizontal).
+    kind = rng.integers(0, 3, (n, 4))
+    heading = rng.normal(0, 1, (n, 4, 2))
+    heading /= np.linalg.norm(heading, axis=-1, keepdims=True)
+    feet = np.zeros((n, 4, 3))
+    feet[kind == 1] = np.c_[0.5 * heading[kind == 1], np.ones((kind == 1).sum())]
+    feet[kind == 2] = np.c_[heading[kind == 2], rng.uniform(-0.15, 0.15, (kind == 2).sum())]
+    forces = np.zeros((n, CONTACT_BODIES, 3))
+    forces[:, PENALIZED:] = feet * rng.uniform(5, 50, (n, 4, 1))
+    contact = wp.array(forces.reshape(-1, 3).astype(np.float32), dtype=wp.vec3, device="cpu")
     env._rewards(contact)
     raw = b.raw.numpy()
     t = env.terms
+    f = forces[:, PENALIZED:]
+    riser = np.linalg.norm(f[..., :2], axis=-1) > 5.0 * np.abs(f[..., 2])  # legged_gym's stumble
+    assert 0 < riser.any(1).sum() < n  # both outcomes drawn
+    np.testing.assert_array_equal(raw[:, t.index("stumble")], riser.any(1).astype(np.float32))
     sig = env.cfg.tracking_sigma
     moving = (cmd[:, :2] ** 2).sum(1) > 0.01
     np.testing.assert_allclose(raw[:, t.index("tracking_lin_vel")], np.exp(-((cmd[:, :2] - lin[:, :2]) ** 2).sum(1) / sig), rtol=1e-5)

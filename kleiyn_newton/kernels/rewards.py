@@ -44,6 +44,7 @@ WALK_TERMS = (
     "action_rate",
     "collision",
     "feet_air_time",
+    "stumble",
     "dof_pos_limits",
     "termination",
 )
@@ -51,6 +52,7 @@ PENALIZED = 6  # contact-force rows per world for the links in P
 CONTACT_BODIES = PENALIZED + NUM_FEET
 CONTACT_THRESHOLD = 0.1  # [N], the paper's |f_contact| > 0.1
 LOW_FOOT_MIN_Z = 1e-3  # [m] guard of log(z_foot / h) for a foot at or below the floor
+STUMBLE_RATIO = 5.0  # legged_gym's: a foot whose horizontal contact force exceeds this times the vertical one
 
 
 # -- terms --------------------------------------------------------------------------------------------------------
@@ -77,6 +79,18 @@ def contact_count(contact_force: wp.array[wp.vec3], w: int, first: int, count: i
         if wp.length(contact_force[w * CONTACT_BODIES + first + k]) > CONTACT_THRESHOLD:
             n += 1.0
     return n
+
+
+@wp.func
+def stumble(contact_force: wp.array[wp.vec3], w: int) -> float:
+    """legged_gym's stumble: 1 if any foot pushes against a vertical surface (a riser's face: its contact force is
+    mostly horizontal, |f_xy| > STUMBLE_RATIO |f_z|), else 0."""
+    hit = float(0.0)
+    for k in range(NUM_FEET):
+        f = contact_force[w * CONTACT_BODIES + PENALIZED + k]
+        if wp.sqrt(f[0] * f[0] + f[1] * f[1]) > STUMBLE_RATIO * wp.abs(f[2]):
+            hit = 1.0
+    return hit
 
 
 @wp.func
@@ -281,8 +295,9 @@ def walk_rewards(
     r += store(raw, weighted, episode_sums, w, 7, action_rate(actions, last_actions, w, num_actions), weights[7], dt_scale, ok)
     r += store(raw, weighted, episode_sums, w, 8, contact_count(contact_force, w, 0, PENALIZED), weights[8], dt_scale, ok)
     r += store(raw, weighted, episode_sums, w, 9, air * moving, weights[9], dt_scale, ok)
-    r += store(raw, weighted, episode_sums, w, 10, excess_norm(joint_pos, w, pos_lo, pos_hi), weights[10], dt_scale, ok)
-    r += store(raw, weighted, episode_sums, w, 11, float(fell[w]), weights[11], dt_scale, ok)
+    r += store(raw, weighted, episode_sums, w, 10, stumble(contact_force, w), weights[10], dt_scale, ok)
+    r += store(raw, weighted, episode_sums, w, 11, excess_norm(joint_pos, w, pos_lo, pos_hi), weights[11], dt_scale, ok)
+    r += store(raw, weighted, episode_sums, w, 12, float(fell[w]), weights[12], dt_scale, ok)
     reward[w] = r
 
 

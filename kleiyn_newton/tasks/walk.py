@@ -19,6 +19,7 @@ WALK_REWARDS = {
     "action_rate": -0.01,
     "collision": -1.0,
     "feet_air_time": 1.0,
+    "stumble": 0.0,  # legged_gym's term, off as there: a fork can weigh it (docs/training.md, "Stairs up at 0.5 m/s")
     "dof_pos_limits": -10.0,
     "termination": -200.0,
 }
