@@ -1,0 +1,160 @@
+"""Why does the walking policy stall up 150 mm stairs at 0.5 m/s but not at 1 m/s? This rolls a walking policy out up
+the evaluation's stairs (analysis.walk's cell: 150 mm risers, 0.35 m treads, a 1.6 m plateau to start on) and on flat
+ground, for each commanded speed, and measures the feet:
+- swings (liftoff to touchdown): how many per foot and second, how long, how high each lifts its foot over where it
+  left the ground, and the share that lifts it by more than a riser;
+- contacts on a riser's face: a foot contact whose force is mostly horizontal (|f_xy| > 0.8 |f|; on a tread friction
+  keeps |f_xy| under mu <= 0.95 of the normal force, 0.69 of |f|), and the walking reward's stumble term (legged_gym's
+  stricter |f_xy| > 5 |f_z|, any foot): the share of steps it is 1;
+- the share of steps the body stands still (v_x < 0.1 m/s) while commanded on, and of those the share with a front
+  foot against a riser in that step or the five before.
+
+    python scripts/stairs_probe.py --checkpoint checkpoints/walk/heading [--vx 0.5 1.0] [--num-envs 32]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from kleiyn_newton import evaluation as ev
+from kleiyn_newton import robot
+from kleiyn_newton import training as tr
+from kleiyn_newton.analysis import format_or_dash as fmt
+from kleiyn_newton.cli import ArgumentParser, UserError, run_main
+from kleiyn_newton.env import CACHE_DIR
+from kleiyn_newton.kernels.rewards import CONTACT_BODIES, PENALIZED, STUMBLE_RATIO
+
+CONTACT_N = 2.0  # a foot is on something when its contact force is above this
+RISER_SHARE = 0.8  # |F_xy| / |F| above this: the contact is on a vertical face
+STILL_MPS = 0.1
+
+
+def foot_traces(env, policy, steps: int) -> dict[str, np.ndarray]:
+    """Per step (steps x worlds x feet): the feet's positions and contact forces, and the body's forward speed and
+    whether the world is still in its first episode (steps x worlds)."""
+    n, b, idx = env.num_envs, env.buf, env.index
+    feet = np.asarray(idx.foot_bodies)
+    rows = np.arange(n)[:, None] * CONTACT_BODIES + PENALIZED + np.arange(len(feet))[None, :]  # the sensor's
+    body = np.arange(n)[:, None] * idx.bodies_per_world + feet[None, :]
+    pos = np.zeros((steps, n, len(feet), 3))
+    force = np.zeros((steps, n, len(feet), 3))
+    vx = np.zeros((steps, n))
+    alive = np.ones((steps, n), dtype=bool)
+    ended = np.zeros(n, dtype=bool)
+    obs = env.get_observations()
+    with torch.inference_mode():
+        for t in range(steps):
+            obs, _, done, _ = env.step(policy(obs))
+            ended |= done.cpu().numpy() > 0
+            alive[t] = ~ended
+            pos[t] = env.world.state_0.body_q.numpy()[body][..., :3]
+            force[t] = env.sensor.total_force.numpy()[rows]
+            vx[t] = b.lin_vel_b.numpy()[:, 0]
+    return {"pos": pos, "force": force, "vx": vx, "alive": alive, "dt": env.step_dt}
+
+
+def foot_stats(tr_: dict, feet: tuple[str, ...], riser_m: float) -> dict:
+    """Per front and hind feet: the swings (liftoff to touchdown, both inside the first episode) and the contacts on
+    a riser's face; and the steps the body stands still, the stumble term's steps. Shares are of the first episode's
+    steps (per foot for the contacts)."""
+    pos, force, alive, dt = tr_["pos"], tr_["force"], tr_["alive"], tr_["dt"]
+    mag = np.linalg.norm(force, axis=-1)
+    horizontal = np.linalg.norm(force[..., :2], axis=-1)
+    contact = mag > CONTACT_N
+    riser = contact & (horizontal > RISER_SHARE * mag)
+    steps = max(1, alive.sum())
+    out = {}
+    groups = {"front": [k for k, f in enumerate(feet) if f.startswith("F")],
+              "hind": [k for k, f in enumerate(feet) if f.startswith("B")]}
+    for group, ks in groups.items():
+        lift, length = [], []
+        for w in range(pos.shape[1]):
+            for k in ks:
+                c = contact[:, w, k] & alive[:, w]
+                for off in np.flatnonzero(c[:-1] & ~c[1:]) + 1:  # the first step off the ground
+                    on = np.flatnonzero(c[off:])
+                    if not on.size:  # still in the air when the episode ended
+                        continue
+                    land = off + on[0]
+                    lift.append(pos[off:land, w, k, 2].max() - pos[off - 1, w, k, 2])
+                    length.append((land - off) * dt)
+        out[group] = {
+            "swings": len(lift),
+            "swings_per_s": len(lift) / (steps * dt * len(ks)),  # per foot
+            "lift_m": float(np.mean(lift)) if lift else None,
+            "lift_p10_m": float(np.percentile(lift, 10)) if lift else None,
+            "over_riser_share": float(np.mean(np.asarray(lift) > riser_m)) if lift else None,
+            "swing_s": float(np.mean(length)) if length else None,
+            "riser_contact_share": float((riser[:, :, ks] & alive[..., None]).sum() / (steps * len(ks))),
+        }
+    still = (tr_["vx"] < STILL_MPS) & alive
+    out["still_share"] = float(still.sum() / steps)
+    # of those steps, the share with a front foot against a riser's face (during that step or the 5 before it)
+    pressed = riser[:, :, groups["front"]].any(axis=-1)
+    recent = pressed.copy()
+    for lag in range(1, 6):
+        recent[lag:] |= pressed[:-lag]
+    out["still_at_riser_share"] = float((still & recent).sum() / max(1, still.sum()))
+    # the walking reward's stumble term (legged_gym's criterion, any foot): the share of steps it is 1
+    stumble = (horizontal > STUMBLE_RATIO * np.abs(force[..., 2])).any(axis=-1)
+    out["stumble_share"] = float((stumble & alive).sum() / steps)
+    out["mean_vx_mps"] = float(tr_["vx"][alive].mean())
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--checkpoint", type=Path, required=True, help="a walking run directory or checkpoint")
+    p.add_argument("--vx", type=float, nargs="+", default=[0.5, 1.0])
+    p.add_argument("--step-height", type=float, default=0.15)
+    p.add_argument("--num-envs", type=int, default=32, help="episodes per speed and ground")
+    p.add_argument("--duration", type=float, default=8.0)
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--json", type=Path, help="also write the numbers here")
+    args = p.parse_args(argv)
+    if args.num_envs < 1 or args.duration <= 0 or args.step_height <= 0:
+        p.error("--num-envs, --duration and --step-height must be positive")
+    ckpt = tr.find_checkpoint(args.checkpoint)
+    train_env, train_cfg = tr.load_config(ckpt.parent)
+    if train_env.task != "walk":
+        raise UserError(f"{ckpt} is a {train_env.task} policy: the stairs probe needs a walking one")
+    results = []
+    for ground in ("flat", "stairs_up"):
+        n = args.num_envs * len(args.vx)
+        stairs = ground != "flat"
+        reach = max(args.vx) * args.duration
+        terrain = str(ev.stairs_terrain(ground, args.step_height, reach, cache=CACHE_DIR)) if stairs else "flat"
+        cfg = ev.eval_config(train_env, num_envs=n, duration=args.duration, terrain=terrain,
+                             commands={"v_x": (min(args.vx), max(args.vx)), "v_y": (0.0, 0.0),
+                                       "omega_z": (0.0, 0.0)})
+        command = np.c_[np.repeat(np.asarray(args.vx, dtype=np.float32), args.num_envs),
+                        np.zeros((n, 2), dtype=np.float32)]
+        env, _, policy = ev.commanded_policy(cfg, ground, ckpt, train_cfg, command, device=args.device, seed=0)
+        traces = foot_traces(env, policy, round(args.duration / env.step_dt))
+        for k, v in enumerate(args.vx):
+            w = ev.speed_worlds(k, args.num_envs)
+            part = {key: (val[:, w] if isinstance(val, np.ndarray) else val) for key, val in traces.items()}
+            results.append({"ground": ground, "vx_ref_mps": v, **foot_stats(part, robot.LEGS, args.step_height)})
+    print("| ground | v_x_ref [m/s] | mean v_x [m/s] | still (at a riser) | front swings [1/s] | "
+          "front lift [m] (p10) | front swings over a riser | front swing [s] | hind lift [m] | "
+          "front / hind on a riser | stumble |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in results:
+        f, h = r["front"], r["hind"]
+        print(f"| {r['ground']} | {r['vx_ref_mps']:.2f} | {r['mean_vx_mps']:.3f} | {r['still_share']:.2f} "
+              f"({r['still_at_riser_share']:.2f}) | {f['swings_per_s']:.2f} | {fmt(f['lift_m'])} "
+              f"({fmt(f['lift_p10_m'])}) | {fmt(f['over_riser_share'])} | {fmt(f['swing_s'])} | {fmt(h['lift_m'])} | "
+              f"{f['riser_contact_share']:.3f} / {h['riser_contact_share']:.3f} | {r['stumble_share']:.3f} |")
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run_main(main))
