@@ -1,8 +1,9 @@
 """Why does the walking policy stall up 150 mm stairs at 0.5 m/s but not at 1 m/s? This rolls a walking policy out up
 the evaluation's stairs (analysis.walk's cell: 150 mm risers, 0.35 m treads, a 1.6 m plateau to start on) and on flat
 ground, for each commanded speed, and measures the feet:
-- swings (liftoff to touchdown): how many per foot and second, how long, how high each lifts its foot over where it
-  left the ground, and the share that lifts it by more than a riser;
+- swings (a foot off the treads, from liftoff to its next tread contact): how many per foot and second, how long, how
+  high each lifts its foot over where it left the tread, the share that lifts it by more than a riser, and the share
+  "stubbed" (touching a riser's face on the way);
 - contacts on a riser's face: a foot contact whose force is mostly horizontal (|f_xy| > 0.8 |f|; on a tread friction
   keeps |f_xy| under mu <= 0.95 of the normal force, 0.69 of |f|), and the walking reward's stumble term (legged_gym's
   stricter |f_xy| > 5 |f_z|, any foot): the share of steps it is 1;
@@ -30,7 +31,7 @@ from kleiyn_newton.cli import ArgumentParser, UserError, run_main
 from kleiyn_newton.env import CACHE_DIR
 from kleiyn_newton.kernels.rewards import CONTACT_BODIES, PENALIZED, STUMBLE_RATIO
 
-CONTACT_N = 2.0  # a foot is on something when its contact force is above this
+CONTACT_N = 1.0  # [N] a foot is on something when its contact force is above this (as in feet_air_time)
 RISER_SHARE = 0.8  # |F_xy| / |F| above this: the contact is on a vertical face
 STILL_MPS = 0.1
 
@@ -60,36 +61,40 @@ def foot_traces(env, policy, steps: int) -> dict[str, np.ndarray]:
 
 
 def foot_stats(tr_: dict, feet: tuple[str, ...], riser_m: float) -> dict:
-    """Per front and hind feet: the swings (liftoff to touchdown, both inside the first episode) and the contacts on
-    a riser's face; and the steps the body stands still, the stumble term's steps. Shares are of the first episode's
-    steps (per foot for the contacts)."""
+    """Per front and hind feet: the swings (a foot's steps off the treads, from liftoff to its next tread contact, both
+    inside the first episode; a touch on a riser's face on the way is part of the swing, and "stubbed") and the
+    contacts on a riser's face; and the steps the body stands still, the stumble term's steps. Shares are of the first
+    episode's steps (per foot for the contacts)."""
     pos, force, alive, dt = tr_["pos"], tr_["force"], tr_["alive"], tr_["dt"]
     mag = np.linalg.norm(force, axis=-1)
     horizontal = np.linalg.norm(force[..., :2], axis=-1)
     contact = mag > CONTACT_N
     riser = contact & (horizontal > RISER_SHARE * mag)
+    tread = contact & ~riser
     steps = max(1, alive.sum())
     out = {}
     groups = {"front": [k for k, f in enumerate(feet) if f.startswith("F")],
               "hind": [k for k, f in enumerate(feet) if f.startswith("B")]}
     for group, ks in groups.items():
-        lift, length = [], []
+        lift, length, stubbed = [], [], []
         for w in range(pos.shape[1]):
             for k in ks:
-                c = contact[:, w, k] & alive[:, w]
-                for off in np.flatnonzero(c[:-1] & ~c[1:]) + 1:  # the first step off the ground
-                    on = np.flatnonzero(c[off:])
-                    if not on.size:  # still in the air when the episode ended
+                on = tread[:, w, k] & alive[:, w]
+                for off in np.flatnonzero(on[:-1] & ~on[1:]) + 1:  # the first step off the tread
+                    back = np.flatnonzero(on[off:])
+                    if not back.size:  # still off it when the episode ended
                         continue
-                    land = off + on[0]
+                    land = off + back[0]
                     lift.append(pos[off:land, w, k, 2].max() - pos[off - 1, w, k, 2])
                     length.append((land - off) * dt)
+                    stubbed.append(riser[off:land, w, k].any())
         out[group] = {
             "swings": len(lift),
             "swings_per_s": len(lift) / (steps * dt * len(ks)),  # per foot
             "lift_m": float(np.mean(lift)) if lift else None,
             "lift_p10_m": float(np.percentile(lift, 10)) if lift else None,
             "over_riser_share": float(np.mean(np.asarray(lift) > riser_m)) if lift else None,
+            "stubbed_share": float(np.mean(stubbed)) if stubbed else None,
             "swing_s": float(np.mean(length)) if length else None,
             "riser_contact_share": float((riser[:, :, ks] & alive[..., None]).sum() / (steps * len(ks))),
         }
@@ -104,7 +109,7 @@ def foot_stats(tr_: dict, feet: tuple[str, ...], riser_m: float) -> dict:
     # the walking reward's stumble term (legged_gym's criterion, any foot): the share of steps it is 1
     stumble = (horizontal > STUMBLE_RATIO * np.abs(force[..., 2])).any(axis=-1)
     out["stumble_share"] = float((stumble & alive).sum() / steps)
-    out["mean_vx_mps"] = float(tr_["vx"][alive].mean())
+    out["mean_vx_mps"] = float(tr_["vx"][alive].mean()) if alive.any() else None
     return out
 
 
@@ -128,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
     for ground in ("flat", "stairs_up"):
         n = args.num_envs * len(args.vx)
         stairs = ground != "flat"
-        reach = max(args.vx) * args.duration
+        reach = max(abs(v) for v in args.vx) * args.duration  # as walk_condition
         terrain = str(ev.stairs_terrain(ground, args.step_height, reach, cache=CACHE_DIR)) if stairs else "flat"
         cfg = ev.eval_config(train_env, num_envs=n, duration=args.duration, terrain=terrain,
                              commands={"v_x": (min(args.vx), max(args.vx)), "v_y": (0.0, 0.0),
@@ -142,14 +147,15 @@ def main(argv: list[str] | None = None) -> int:
             part = {key: (val[:, w] if isinstance(val, np.ndarray) else val) for key, val in traces.items()}
             results.append({"ground": ground, "vx_ref_mps": v, **foot_stats(part, robot.LEGS, args.step_height)})
     print("| ground | v_x_ref [m/s] | mean v_x [m/s] | still (at a riser) | front swings [1/s] | "
-          "front lift [m] (p10) | front swings over a riser | front swing [s] | hind lift [m] | "
-          "front / hind on a riser | stumble |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "front lift [m] (p10) | front swings over a riser | front swings stubbed | front swing [s] | "
+          "hind lift [m] | front / hind on a riser | stumble |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in results:
         f, h = r["front"], r["hind"]
-        print(f"| {r['ground']} | {r['vx_ref_mps']:.2f} | {r['mean_vx_mps']:.3f} | {r['still_share']:.2f} "
+        print(f"| {r['ground']} | {r['vx_ref_mps']:.2f} | {fmt(r['mean_vx_mps'])} | {r['still_share']:.2f} "
               f"({r['still_at_riser_share']:.2f}) | {f['swings_per_s']:.2f} | {fmt(f['lift_m'])} "
-              f"({fmt(f['lift_p10_m'])}) | {fmt(f['over_riser_share'])} | {fmt(f['swing_s'])} | {fmt(h['lift_m'])} | "
+              f"({fmt(f['lift_p10_m'])}) | {fmt(f['over_riser_share'])} | {fmt(f['stubbed_share'])} | "
+              f"{fmt(f['swing_s'])} | {fmt(h['lift_m'])} | "
               f"{f['riser_contact_share']:.3f} / {h['riser_contact_share']:.3f} | {r['stumble_share']:.3f} |")
     if args.json:
         args.json.write_text(json.dumps(results, indent=2) + "\n")

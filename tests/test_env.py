@@ -233,6 +233,10 @@ def test_walk_reward_terms(walk_env):
     riser = np.linalg.norm(f[..., :2], axis=-1) > 5.0 * np.abs(f[..., 2])  # legged_gym's stumble
     assert 0 < riser.any(1).sum() < n  # both outcomes drawn
     np.testing.assert_array_equal(raw[:, t.index("stumble")], riser.any(1).astype(np.float32))
+    np.testing.assert_array_equal(raw[:, t.index("termination")], 0.0)
+    # every term weighed by its own weight (indices follow WALK_TERMS), times the control period where it applies
+    w = np.array([env.cfg.rewards.get(name, 0.0) for name in t])
+    np.testing.assert_allclose(b.weighted.numpy(), raw * w * env._dt_scale, rtol=1e-5, atol=1e-7)
     sig = env.cfg.tracking_sigma
     moving = (cmd[:, :2] ** 2).sum(1) > 0.01
     np.testing.assert_allclose(raw[:, t.index("tracking_lin_vel")], np.exp(-((cmd[:, :2] - lin[:, :2]) ** 2).sum(1) / sig), rtol=1e-5)
