@@ -7,6 +7,8 @@ ground, for each commanded speed, and measures the feet:
 - contacts on a riser's face: a foot contact whose force is mostly horizontal (|f_xy| > 0.8 |f|; on a tread friction
   keeps |f_xy| under mu <= 0.95 of the normal force, 0.69 of |f|), and the walking reward's stumble term (legged_gym's
   stricter |f_xy| > 5 |f_z|, any foot): the share of steps it is 1;
+- the share of steps a link the collision term penalises (the body halves, the scapulae) touches anything (the
+  robot high-centred on a nosing);
 - the share of steps the body stands still (v_x < 0.1 m/s) while commanded on, and of those the share with a front
   foot against a riser in that step or the five before.
 
@@ -29,7 +31,7 @@ from kleiyn_newton import training as tr
 from kleiyn_newton.analysis import format_or_dash as fmt
 from kleiyn_newton.cli import ArgumentParser, UserError, run_main
 from kleiyn_newton.env import CACHE_DIR
-from kleiyn_newton.kernels.rewards import CONTACT_BODIES, PENALIZED, STUMBLE_RATIO
+from kleiyn_newton.kernels.rewards import CONTACT_BODIES, CONTACT_THRESHOLD, PENALIZED, STUMBLE_RATIO
 
 CONTACT_N = 1.0  # [N] a foot is on something when its contact force is above this (as in feet_air_time)
 RISER_SHARE = 0.8  # |F_xy| / |F| above this: the contact is on a vertical face
@@ -37,15 +39,18 @@ STILL_MPS = 0.1
 
 
 def foot_traces(env, policy, steps: int) -> dict[str, np.ndarray]:
-    """Per step (steps x worlds x feet): the feet's positions and contact forces, and the body's forward speed and
-    whether the world is still in its first episode (steps x worlds)."""
+    """Per step (steps x worlds x feet): the feet's positions and contact forces; (steps x worlds) whether a link the
+    collision term penalises (the body halves, the scapulae) touches anything, the body's forward speed, and whether
+    the world is still in its first episode."""
     n, b, idx = env.num_envs, env.buf, env.index
     feet = np.asarray(idx.foot_bodies)
     rows = np.arange(n)[:, None] * CONTACT_BODIES + PENALIZED + np.arange(len(feet))[None, :]  # the sensor's
+    links = np.arange(n)[:, None] * CONTACT_BODIES + np.arange(PENALIZED)[None, :]
     body = np.arange(n)[:, None] * idx.bodies_per_world + feet[None, :]
     pos = np.zeros((steps, n, len(feet), 3))
     force = np.zeros((steps, n, len(feet), 3))
     vx = np.zeros((steps, n))
+    body_touch = np.zeros((steps, n), dtype=bool)
     alive = np.ones((steps, n), dtype=bool)
     ended = np.zeros(n, dtype=bool)
     obs = env.get_observations()
@@ -55,9 +60,11 @@ def foot_traces(env, policy, steps: int) -> dict[str, np.ndarray]:
             ended |= done.cpu().numpy() > 0
             alive[t] = ~ended
             pos[t] = env.world.state_0.body_q.numpy()[body][..., :3]
-            force[t] = env.sensor.total_force.numpy()[rows]
+            total = env.sensor.total_force.numpy()
+            force[t] = total[rows]
+            body_touch[t] = (np.linalg.norm(total[links], axis=-1) > CONTACT_THRESHOLD).any(axis=-1)
             vx[t] = b.lin_vel_b.numpy()[:, 0]
-    return {"pos": pos, "force": force, "vx": vx, "alive": alive, "dt": env.step_dt}
+    return {"pos": pos, "force": force, "body_touch": body_touch, "vx": vx, "alive": alive, "dt": env.step_dt}
 
 
 def foot_stats(tr_: dict, feet: tuple[str, ...], riser_m: float) -> dict:
@@ -109,6 +116,7 @@ def foot_stats(tr_: dict, feet: tuple[str, ...], riser_m: float) -> dict:
     # the walking reward's stumble term (legged_gym's criterion, any foot): the share of steps it is 1
     stumble = (horizontal > STUMBLE_RATIO * np.abs(force[..., 2])).any(axis=-1)
     out["stumble_share"] = float((stumble & alive).sum() / steps)
+    out["body_touch_share"] = float((tr_["body_touch"] & alive).sum() / steps)
     out["mean_vx_mps"] = float(tr_["vx"][alive].mean()) if alive.any() else None
     return out
 
@@ -148,15 +156,16 @@ def main(argv: list[str] | None = None) -> int:
             results.append({"ground": ground, "vx_ref_mps": v, **foot_stats(part, robot.LEGS, args.step_height)})
     print("| ground | v_x_ref [m/s] | mean v_x [m/s] | still (at a riser) | front swings [1/s] | "
           "front lift [m] (p10) | front swings over a riser | front swings stubbed | front swing [s] | "
-          "hind lift [m] | front / hind on a riser | stumble |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "hind lift [m] | front / hind on a riser | stumble | body touching |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in results:
         f, h = r["front"], r["hind"]
         print(f"| {r['ground']} | {r['vx_ref_mps']:.2f} | {fmt(r['mean_vx_mps'])} | {r['still_share']:.2f} "
               f"({r['still_at_riser_share']:.2f}) | {f['swings_per_s']:.2f} | {fmt(f['lift_m'])} "
               f"({fmt(f['lift_p10_m'])}) | {fmt(f['over_riser_share'])} | {fmt(f['stubbed_share'])} | "
               f"{fmt(f['swing_s'])} | {fmt(h['lift_m'])} | "
-              f"{f['riser_contact_share']:.3f} / {h['riser_contact_share']:.3f} | {r['stumble_share']:.3f} |")
+              f"{f['riser_contact_share']:.3f} / {h['riser_contact_share']:.3f} | {r['stumble_share']:.3f} | "
+              f"{r['body_touch_share']:.3f} |")
     if args.json:
         args.json.write_text(json.dumps(results, indent=2) + "\n")
     return 0

@@ -42,7 +42,9 @@ def _trace():
     vx = np.full((steps, 1), 0.4)
     vx[13:17] = 0.0  # stands still from one step after the riser contact began (12) to 16
     vx[2] = 0.05  # and once, long before any riser contact
-    return {"pos": pos, "force": force, "vx": vx, "alive": alive, "dt": DT}
+    body_touch = np.zeros((steps, 1), dtype=bool)
+    body_touch[[5, 6, 19]] = True  # the last one after the episode's end
+    return {"pos": pos, "force": force, "body_touch": body_touch, "vx": vx, "alive": alive, "dt": DT}
 
 
 def test_foot_stats_by_hand():
@@ -61,4 +63,5 @@ def test_foot_stats_by_hand():
     assert s["still_share"] == pytest.approx(5 / 18)  # steps 2 and 13-16
     assert s["still_at_riser_share"] == pytest.approx(4 / 5)  # 13-16 follow the contact; 2 does not
     assert s["stumble_share"] == pytest.approx(2 / 18)  # the face contact; a tread force never is
+    assert s["body_touch_share"] == pytest.approx(2 / 18)
     assert s["mean_vx_mps"] == pytest.approx((0.4 * 13 + 0.05) / 18)
