@@ -43,13 +43,18 @@ def chimney_terrain(width: float, *, radius: float = 0.0, roughness: float | Non
     return path
 
 
+def stairs_cell_size(reach: float) -> float:
+    """The side of stairs_terrain's cell for episodes that walk up to ``reach`` metres from its centre."""
+    return 2.0 * math.ceil(reach + 1.0)
+
+
 def stairs_terrain(kind: str, step: float, reach: float, *, cache: Path) -> Path:
     """A single walking evaluation cell of stairs (terrain.walk_eval_grid) as USD: ``stairs_up`` starts the robot
     in a pit to climb out of, ``stairs_down`` on a plateau to descend from. The cell reaches at least ``reach`` + 1 m
     from the start (the half width rounded up to whole metres), so that no episode walks off its edge's drop."""
     from kleiyn_newton.assets.terrain import write_terrain_usd  # noqa: PLC0415
 
-    size = 2.0 * math.ceil(reach + 1.0)
+    size = stairs_cell_size(reach)
     path = cache / f"terrain_walk_{kind}_step{step:.3f}_size{size:.0f}.usdc"
     if not path.is_file():
         write_terrain_usd(T.walk_eval_grid(kind, step, size), path)

@@ -9,8 +9,9 @@ ground, for each commanded speed, and measures the feet:
   stricter |f_xy| > 5 |f_z|, any foot): the share of steps it is 1;
 - the share of steps a link the collision term penalises (the body halves, the scapulae) touches anything (the
   robot high-centred on a nosing);
-- the share of steps the body stands still (v_x < 0.1 m/s) while commanded on, and of those the share with a front
-  foot against a riser in that step or the five before.
+- the share of steps the body stands still (v_x < 0.1 m/s) while commanded on, of those the share with a front foot
+  against a riser in that step or the five before, and where it stands in the others: how many treads its front feet
+  stand above its hind ones.
 
     python scripts/stairs_probe.py --checkpoint checkpoints/walk/heading [--vx 0.5 1.0] [--num-envs 32]
 """
@@ -27,11 +28,13 @@ import torch
 
 from kleiyn_newton import evaluation as ev
 from kleiyn_newton import robot
+from kleiyn_newton import terrain as T
 from kleiyn_newton import training as tr
 from kleiyn_newton.analysis import format_or_dash as fmt
 from kleiyn_newton.cli import ArgumentParser, UserError, run_main
 from kleiyn_newton.env import CACHE_DIR
 from kleiyn_newton.kernels.rewards import CONTACT_BODIES, CONTACT_THRESHOLD, PENALIZED, STUMBLE_RATIO
+from kleiyn_newton.terrain import WalkGridConfig
 
 CONTACT_N = 1.0  # [N] a foot is on something when its contact force is above this (as in feet_air_time)
 RISER_SHARE = 0.8  # |F_xy| / |F| above this: the contact is on a vertical face
@@ -64,14 +67,17 @@ def foot_traces(env, policy, steps: int) -> dict[str, np.ndarray]:
             force[t] = total[rows]
             body_touch[t] = (np.linalg.norm(total[links], axis=-1) > CONTACT_THRESHOLD).any(axis=-1)
             vx[t] = b.lin_vel_b.numpy()[:, 0]
-    return {"pos": pos, "force": force, "body_touch": body_touch, "vx": vx, "alive": alive, "dt": env.step_dt}
+    origin = env.c_cell_origin.numpy()[env.buf.cell.numpy()]  # each world's cell centre (its spawn point)
+    return {"pos": pos, "force": force, "body_touch": body_touch, "vx": vx, "alive": alive, "dt": env.step_dt,
+            "origin": origin}
 
 
-def foot_stats(tr_: dict, feet: tuple[str, ...], riser_m: float) -> dict:
+def foot_stats(tr_: dict, feet: tuple[str, ...], riser_m: float, tread_of=None) -> dict:
     """Per front and hind feet: the swings (a foot's steps off the treads, from liftoff to its next tread contact, both
     inside the first episode; a touch on a riser's face on the way is part of the swing, and "stubbed") and the
     contacts on a riser's face; and the steps the body stands still, the stumble term's steps. Shares are of the first
-    episode's steps (per foot for the contacts)."""
+    episode's steps (per foot for the contacts). ``tread_of(x, y)``: the index of the tread under a point relative to
+    the cell centre (0: the plateau), for where the robot stands still without a riser touch."""
     pos, force, alive, dt = tr_["pos"], tr_["force"], tr_["alive"], tr_["dt"]
     mag = np.linalg.norm(force, axis=-1)
     horizontal = np.linalg.norm(force[..., :2], axis=-1)
@@ -113,6 +119,13 @@ def foot_stats(tr_: dict, feet: tuple[str, ...], riser_m: float) -> dict:
     for lag in range(1, 6):
         recent[lag:] |= pressed[:-lag]
     out["still_at_riser_share"] = float((still & recent).sum() / max(1, still.sum()))
+    # standing still without a touch: how many treads the front feet stand above the hind ones
+    out["still_untouched_tread_gap"] = None
+    if tread_of is not None and (still & ~recent).any():
+        rel = pos - tr_["origin"][None, :, None, :]
+        tread = tread_of(rel[..., 0], rel[..., 1])
+        gap = tread[..., groups["front"]].mean(axis=-1) - tread[..., groups["hind"]].mean(axis=-1)
+        out["still_untouched_tread_gap"] = float(gap[still & ~recent].mean())
     # the walking reward's stumble term (legged_gym's criterion, any foot): the share of steps it is 1
     stumble = (horizontal > STUMBLE_RATIO * np.abs(force[..., 2])).any(axis=-1)
     out["stumble_share"] = float((stumble & alive).sum() / steps)
@@ -143,6 +156,9 @@ def main(argv: list[str] | None = None) -> int:
         stairs = ground != "flat"
         reach = max(abs(v) for v in args.vx) * args.duration  # as walk_condition
         terrain = str(ev.stairs_terrain(ground, args.step_height, reach, cache=CACHE_DIR)) if stairs else "flat"
+        grid = WalkGridConfig()
+        height = T.stairs_height(ev.stairs_cell_size(reach), args.step_height, grid.step_width, grid.plateau, up=True)
+        tread_of = (lambda x, y: np.rint(height(x, y) / args.step_height)) if stairs else None  # noqa: E731
         cfg = ev.eval_config(train_env, num_envs=n, duration=args.duration, terrain=terrain,
                              commands={"v_x": (min(args.vx), max(args.vx)), "v_y": (0.0, 0.0),
                                        "omega_z": (0.0, 0.0)})
@@ -152,20 +168,22 @@ def main(argv: list[str] | None = None) -> int:
         traces = foot_traces(env, policy, round(args.duration / env.step_dt))
         for k, v in enumerate(args.vx):
             w = ev.speed_worlds(k, args.num_envs)
-            part = {key: (val[:, w] if isinstance(val, np.ndarray) else val) for key, val in traces.items()}
-            results.append({"ground": ground, "vx_ref_mps": v, **foot_stats(part, robot.LEGS, args.step_height)})
-    print("| ground | v_x_ref [m/s] | mean v_x [m/s] | still (at a riser) | front swings [1/s] | "
-          "front lift [m] (p10) | front swings over a riser | front swings stubbed | front swing [s] | "
-          "hind lift [m] | front / hind on a riser | stumble | body touching |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+            part = {key: traces[key][:, w] for key in ("pos", "force", "body_touch", "vx", "alive")}
+            part.update(origin=traces["origin"][w], dt=traces["dt"])
+            stats = foot_stats(part, robot.LEGS, args.step_height, tread_of)
+            results.append({"ground": ground, "vx_ref_mps": v, **stats})
+    print("| ground | v_x_ref [m/s] | mean v_x [m/s] | still (at a riser) | still without a touch: front - hind treads "
+          "| front swings [1/s] | front lift [m] (p10) | front / hind swings over a riser | front swings stubbed | "
+          "front swing [s] | hind lift [m] | front / hind on a riser | stumble | body touching |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in results:
         f, h = r["front"], r["hind"]
         print(f"| {r['ground']} | {r['vx_ref_mps']:.2f} | {fmt(r['mean_vx_mps'])} | {r['still_share']:.2f} "
-              f"({r['still_at_riser_share']:.2f}) | {f['swings_per_s']:.2f} | {fmt(f['lift_m'])} "
-              f"({fmt(f['lift_p10_m'])}) | {fmt(f['over_riser_share'])} | {fmt(f['stubbed_share'])} | "
-              f"{fmt(f['swing_s'])} | {fmt(h['lift_m'])} | "
-              f"{f['riser_contact_share']:.3f} / {h['riser_contact_share']:.3f} | {r['stumble_share']:.3f} | "
-              f"{r['body_touch_share']:.3f} |")
+              f"({r['still_at_riser_share']:.2f}) | {fmt(r['still_untouched_tread_gap'], '.2f')} | "
+              f"{f['swings_per_s']:.2f} | {fmt(f['lift_m'])} ({fmt(f['lift_p10_m'])}) | "
+              f"{fmt(f['over_riser_share'])} / {fmt(h['over_riser_share'])} | {fmt(f['stubbed_share'])} | "
+              f"{fmt(f['swing_s'])} | {fmt(h['lift_m'])} | {f['riser_contact_share']:.3f} / "
+              f"{h['riser_contact_share']:.3f} | {r['stumble_share']:.3f} | {r['body_touch_share']:.3f} |")
     if args.json:
         args.json.write_text(json.dumps(results, indent=2) + "\n")
     return 0

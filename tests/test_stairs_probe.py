@@ -44,7 +44,9 @@ def _trace():
     vx[2] = 0.05  # and once, long before any riser contact
     body_touch = np.zeros((steps, 1), dtype=bool)
     body_touch[[5, 6, 19]] = True  # the last one after the episode's end
-    return {"pos": pos, "force": force, "body_touch": body_touch, "vx": vx, "alive": alive, "dt": DT}
+    pos[:, 0, :2, 0] += 1.0  # the front feet a metre ahead of the hind ones (x), for the tread gap
+    return {"pos": pos, "force": force, "body_touch": body_touch, "vx": vx, "alive": alive, "dt": DT,
+            "origin": np.array([[-0.3, 0.0, 0.3]])}
 
 
 def test_foot_stats_by_hand():
@@ -64,4 +66,15 @@ def test_foot_stats_by_hand():
     assert s["still_at_riser_share"] == pytest.approx(4 / 5)  # 13-16 follow the contact; 2 does not
     assert s["stumble_share"] == pytest.approx(2 / 18)  # the face contact; a tread force never is
     assert s["body_touch_share"] == pytest.approx(2 / 18)
+    assert s["still_untouched_tread_gap"] is None  # no tread function: flat ground
     assert s["mean_vx_mps"] == pytest.approx((0.4 * 13 + 0.05) / 18)
+
+
+def test_tread_gap_where_it_stands_still():
+    """Stairs whose treads are 0.35 m deep beyond a 0.8 m half plateau: relative to the cell centre (origin x = -0.3)
+    the front feet stand at x = 1.3 (tread 2: 0.8 + 0.35 <= 1.3 < 0.8 + 0.7), the hind feet at x = 0.3 (the plateau,
+    tread 0). The one still step without a riser touch (step 2) has them two treads apart."""
+    tr_ = _trace()
+    tread_of = lambda x, y: np.clip(np.floor((np.maximum(abs(x), abs(y)) - 0.8) / 0.35) + 1, 0, None)  # noqa: E731
+    s = probe.foot_stats(tr_, LEGS, riser_m=0.15, tread_of=tread_of)
+    assert s["still_untouched_tread_gap"] == pytest.approx(2.0)
