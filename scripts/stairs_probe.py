@@ -123,8 +123,8 @@ def foot_stats(tr_: dict, feet: tuple[str, ...], riser_m: float, tread_of=None) 
     out["still_untouched_tread_gap"] = None
     if tread_of is not None and (still & ~recent).any():
         rel = pos - tr_["origin"][None, :, None, :]
-        tread = tread_of(rel[..., 0], rel[..., 1])
-        gap = tread[..., groups["front"]].mean(axis=-1) - tread[..., groups["hind"]].mean(axis=-1)
+        index = tread_of(rel[..., 0], rel[..., 1])
+        gap = index[..., groups["front"]].mean(axis=-1) - index[..., groups["hind"]].mean(axis=-1)
         out["still_untouched_tread_gap"] = float(gap[still & ~recent].mean())
     # the walking reward's stumble term (legged_gym's criterion, any foot): the share of steps it is 1
     stumble = (horizontal > STUMBLE_RATIO * np.abs(force[..., 2])).any(axis=-1)
@@ -155,10 +155,13 @@ def main(argv: list[str] | None = None) -> int:
         n = args.num_envs * len(args.vx)
         stairs = ground != "flat"
         reach = max(abs(v) for v in args.vx) * args.duration  # as walk_condition
-        terrain = str(ev.stairs_terrain(ground, args.step_height, reach, cache=CACHE_DIR)) if stairs else "flat"
-        grid = WalkGridConfig()
-        height = T.stairs_height(ev.stairs_cell_size(reach), args.step_height, grid.step_width, grid.plateau, up=True)
-        tread_of = (lambda x, y: np.rint(height(x, y) / args.step_height)) if stairs else None  # noqa: E731
+        terrain, tread_of = "flat", None
+        if stairs:
+            terrain = str(ev.stairs_terrain(ground, args.step_height, reach, cache=CACHE_DIR))
+            grid = WalkGridConfig()  # the evaluation cell's treads and plateau (terrain.walk_eval_grid)
+            height = T.stairs_height(ev.stairs_cell_size(reach), args.step_height, grid.step_width, grid.plateau,
+                                     up=True)
+            tread_of = lambda x, y: np.rint(height(x, y) / args.step_height)  # noqa: E731
         cfg = ev.eval_config(train_env, num_envs=n, duration=args.duration, terrain=terrain,
                              commands={"v_x": (min(args.vx), max(args.vx)), "v_y": (0.0, 0.0),
                                        "omega_z": (0.0, 0.0)})
