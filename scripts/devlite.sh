@@ -10,10 +10,18 @@ if [ -n "$(git status --porcelain --untracked-files=no)" ]; then
     echo "devlite.sh: commit first (the branch is made from HEAD)" >&2
     exit 1
 fi
-keep=" $* "
+if [ "$(git rev-parse --abbrev-ref HEAD)" = devlite ]; then
+    echo "devlite.sh: on devlite already; git checkout main first (the branch is made from it)" >&2
+    exit 1
+fi
+runs=()
 for run in "$@"; do
+    run="${run#./}" && run="${run%/}"  # as checkpoints/*/*/ lists it: tab completion's trailing / would drop the run
     [ -d "$run" ] || { echo "devlite.sh: no kept run $run" >&2; exit 2; }
+    runs+=("$run")
 done
+keep=" ${runs[*]} "
+base=$(git rev-parse --abbrev-ref HEAD)
 git checkout -q -B devlite HEAD
 drop=(docs)
 for run in checkpoints/*/*/; do
@@ -21,5 +29,11 @@ for run in checkpoints/*/*/; do
     [[ "$keep" == *" $run "* ]] || drop+=("$run")
 done
 git rm -rq "${drop[@]}"
+for run in "${runs[@]}"; do  # every named run still there
+    if ! compgen -G "$run/model_*.pt" > /dev/null; then
+        echo "devlite.sh: $run lost its checkpoint; back on $base" >&2
+        git reset -q --hard && git checkout -q "$base" && exit 3
+    fi
+done
 git commit -qm "devlite: the tree a GPU call needs (scripts/devlite.sh; not for main)"
 bash scripts/devbundle_resplit.sh

@@ -24,10 +24,18 @@ elif [ -n "${FORK_FROM:-}" ]; then
 fi
 mkdir -p "$out"
 # rsl-rl prints its model layout and a git notice at start: keep the log to the training lines.
+# A failed train.py (a NaN check, a CUDA error, a kill) still packs what it saved before: the last call's
+# checkpoints would not come back otherwise. The chunk's exit status stays train.py's.
+rc=0
 python train.py --task "$task" --run-name "$name" --time-limit "$minutes" --save-interval 200 "${resume[@]}" "$@" 2>&1 \
     | grep -v -E "^\s+\(|^\s+\)|^Could not find git|MLPModel|Sequential|Linear|ELU|EmpiricalNormalization|Gaussian|^\)" \
-    | tee -a "$out/train_$name.log"
+    | tee -a "$out/train_$name.log" || rc=${PIPESTATUS[0]}
+if ! compgen -G "$run/model_*.pt" > /dev/null; then
+    echo "train_chunk.sh: $run has no checkpoint to pack (train.py exited $rc)" >&2
+    exit $((rc ? rc : 1))
+fi
 latest=$(ls "$run"/model_*.pt | sort -V | tail -1)  # by iteration: model_1000 after model_883
 tar czf "$out/${task}_$name.tgz" -C logs "$task/$name/config.json" $(cd logs && ls "$task/$name"/events.out.tfevents.*) \
     "${latest#logs/}"
 echo "packed $latest into $out/${task}_$name.tgz ($(du -h "$out/${task}_$name.tgz" | cut -f1))"
+exit "$rc"
