@@ -37,7 +37,8 @@ print('warp loads', d.get_cuda_output_format(), 'for sm', d.get_cuda_compile_arc
 cache="${WARP_CACHE_PATH:-$HOME/.cache/warp}"  # Warp's (and scripts/warp_cache.sh's)
 compiled() { find "$cache" -newer /tmp/gpu_session.mark \( -name '*.cubin' -o -name '*.ptx' \) | wc -l; }
 pack_new_modules() {  # what this machine compiled (the carried cache lacked it), for the next fresh one: add the
-    # file to .devbundle/wcache/
+    # parts to .devbundle/wcache/ renamed (warp_cache_gpu_WHAT.tgz.NN): parts of one archive share a name, so a second
+    # warp_cache_gpu.tgz.00 there would overwrite the first's
     echo "modules compiled on this machine: $(compiled)"
     local new
     new=$(cd "$cache" && find . -mindepth 2 -maxdepth 2 -type d -newer /tmp/gpu_session.mark)
