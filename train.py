@@ -15,6 +15,7 @@ gloo instead of NCCL (how the tests check that path).
 from __future__ import annotations
 
 import argparse
+import copy
 import os
 import signal
 import sys
@@ -86,6 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         env_cfg, train_cfg = tr.load_config(resume_ckpt.parent)
         if env_cfg.task != args.task and "--task" in (argv or sys.argv):
             raise UserError(f"--resume {resume_ckpt} is a {env_cfg.task!r} run, not {args.task!r}")
+        saved = {"env": tr.env_config_to_dict(env_cfg), "train": copy.deepcopy(train_cfg)}
     else:
         env_cfg, train_cfg = make_config(args.task), tr.default_train_cfg(args.task)
     if args.num_envs is not None:
@@ -107,6 +109,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.save_interval is not None:
         train_cfg["save_interval"] = args.save_interval
     tr.apply_overrides(env_cfg, train_cfg, args.set)
+    if resume_ckpt is not None and rank == 0:
+        # A fork means to change some (a reward weight); a typo in a resumed arm's --set should not pass unseen.
+        changed = tr.config_changes(saved, {"env": tr.env_config_to_dict(env_cfg), "train": train_cfg})
+        for line in changed:
+            print(f"note: {resume_ckpt.parent.name}'s saved config changes: {line}", flush=True)
     if train_cfg.get("std_cap_schedule") is not None:
         tr.check_std_cap_schedule(train_cfg["std_cap_schedule"])  # before minutes of building worlds
     iterations = int(train_cfg["max_iterations"])

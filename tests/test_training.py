@@ -211,3 +211,11 @@ def test_a_waist_checkpoint_resumed_without_the_waist_keeps_every_other_joints_a
     assert data["actor_state_dict"]["distribution.std_param"].shape == (joints,)  # the input is left as it was
     with pytest.raises(UserError, match="actions"):
         tr.drop_locked_actions(data, locked[:-1])
+
+
+def test_config_changes_lists_every_changed_leaf():
+    before = {"env": {"num_envs": 2048, "rewards": {"collision": -1.0}, "fixed_radius": 0.3}, "train": {"seed": 0}}
+    after = {"env": {"num_envs": 2048, "rewards": {"collision": -1.0, "stumble": -1.0}, "fixed_radius": 0.32},
+             "train": {"seed": 0}}
+    assert tr.config_changes(before, after) == ["env.fixed_radius: 0.3 -> 0.32", "env.rewards.stumble: None -> -1.0"]
+    assert tr.config_changes(before, before) == []
