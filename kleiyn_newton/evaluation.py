@@ -193,10 +193,12 @@ def climb_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, width: fl
 
 def walk_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, speeds: list[float], *, num_envs: int,
                    duration: float, device: str, seed: int, ground: str = "flat", step_height: float = 0.15,
-                   disturbances: bool = False, stochastic: bool = False, torques: bool = False, cache: Path):
+                   disturbances: bool = False, stochastic: bool = False, torques: bool = False, cache: Path,
+                   recorder=None):
     """``num_envs`` walking episodes for every commanded forward speed, all in parallel (world k * num_envs + i runs
     episode i of speed k), on flat ground or on stairs (``ground`` stairs_up or stairs_down, risers ``step_height``
-    high). Returns (env, runner, trace, commands: worlds x (v_x, v_y, omega_z))."""
+    high); ``recorder(env, t)``, if given, after every step t. Returns (env, runner, trace, commands: worlds x (v_x,
+    v_y, omega_z))."""
     n = num_envs * len(speeds)
     stairs = ground.startswith("stairs")
     reach = max(abs(v) for v in speeds) * duration  # the farthest an episode can walk at its command
@@ -207,15 +209,18 @@ def walk_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, speeds: li
     where = f"{ground} ({step_height * 1000:.0f} mm risers)" if stairs else "flat ground"
     command = np.c_[np.repeat(np.asarray(speeds, dtype=np.float32), num_envs), np.zeros((n, 2), dtype=np.float32)]
     return *_run_condition(cfg, where, ckpt, train_cfg, command, device=device, seed=seed, stochastic=stochastic,
-                           torques=torques), command
+                           torques=torques, recorder=recorder), command
 
 
 def _run_condition(cfg: EnvConfig, where: str, ckpt: Path, train_cfg: dict, command: np.ndarray, *, device: str,
-                   seed: int, stochastic: bool, torques: bool):
-    """commanded_policy's worlds, rolled out for cfg's duration. Returns (env, runner, trace)."""
+                   seed: int, stochastic: bool, torques: bool, recorder=None):
+    """commanded_policy's worlds, rolled out for cfg's duration (``recorder(env, t)`` after every step t). Returns
+    (env, runner, trace)."""
     env, runner, policy = commanded_policy(cfg, where, ckpt, train_cfg, command, device=device, seed=seed,
                                            stochastic=stochastic)
-    return env, runner, rollout(env, policy, round(cfg.episode_length_s / cfg.sim.control_dt), torques=torques)
+    step = None if recorder is None else (lambda t: recorder(env, t))  # noqa: E731
+    return env, runner, rollout(env, policy, round(cfg.episode_length_s / cfg.sim.control_dt), recorder=step,
+                                torques=torques)
 
 
 def commanded_policy(cfg: EnvConfig, where: str, ckpt: Path, train_cfg: dict, command: np.ndarray, *, device: str,

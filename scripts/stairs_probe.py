@@ -7,8 +7,8 @@ ground, for each commanded speed, and measures the feet:
 - contacts on a riser's face: a foot contact whose force is mostly horizontal (|f_xy| > 0.8 |f|; on a tread friction
   keeps |f_xy| under mu <= 0.95 of the normal force, 0.69 of |f|), and the walking reward's stumble term (legged_gym's
   stricter |f_xy| > 5 |f_z|, any foot): the share of steps it is 1;
-- the share of steps a link the collision term penalises (the body halves, the scapulae) touches anything (the
-  robot high-centred on a nosing);
+- the share of steps the collision term counts a link (the body halves, the scapulae) touching anything (the robot
+  high-centred on a nosing);
 - the share of steps the body stands still (v_x < 0.1 m/s) while commanded on, of those the share with a front foot
   against a riser in that step or the five before, and where it stands in the others: how many treads its front feet
   stand above its hind ones.
@@ -24,7 +24,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from kleiyn_newton import evaluation as ev
 from kleiyn_newton import robot
@@ -33,7 +32,7 @@ from kleiyn_newton import training as tr
 from kleiyn_newton.analysis import format_or_dash as fmt
 from kleiyn_newton.cli import ArgumentParser, UserError, run_main
 from kleiyn_newton.env import CACHE_DIR
-from kleiyn_newton.kernels.rewards import CONTACT_BODIES, CONTACT_THRESHOLD, PENALIZED, STUMBLE_RATIO
+from kleiyn_newton.kernels.rewards import CONTACT_BODIES, PENALIZED
 from kleiyn_newton.terrain import WalkGridConfig
 
 CONTACT_N = 1.0  # [N] a foot is on something when its contact force is above this (as in feet_air_time)
@@ -41,35 +40,31 @@ RISER_SHARE = 0.8  # |F_xy| / |F| above this: the contact is on a vertical face
 STILL_MPS = 0.1
 
 
-def foot_traces(env, policy, steps: int) -> dict[str, np.ndarray]:
-    """Per step (steps x worlds x feet): the feet's positions and contact forces; (steps x worlds) whether a link the
-    collision term penalises (the body halves, the scapulae) touches anything, the body's forward speed, and whether
-    the world is still in its first episode."""
-    n, b, idx = env.num_envs, env.buf, env.index
-    feet = np.asarray(idx.foot_bodies)
-    rows = np.arange(n)[:, None] * CONTACT_BODIES + PENALIZED + np.arange(len(feet))[None, :]  # the sensor's
-    links = np.arange(n)[:, None] * CONTACT_BODIES + np.arange(PENALIZED)[None, :]
-    body = np.arange(n)[:, None] * idx.bodies_per_world + feet[None, :]
-    pos = np.zeros((steps, n, len(feet), 3))
-    force = np.zeros((steps, n, len(feet), 3))
-    vx = np.zeros((steps, n))
-    body_touch = np.zeros((steps, n), dtype=bool)
-    alive = np.ones((steps, n), dtype=bool)
-    ended = np.zeros(n, dtype=bool)
-    obs = env.get_observations()
-    with torch.inference_mode():
-        for t in range(steps):
-            obs, _, done, _ = env.step(policy(obs))
-            ended |= done.cpu().numpy() > 0
-            alive[t] = ~ended
-            pos[t] = env.world.state_0.body_q.numpy()[body][..., :3]
-            total = env.sensor.total_force.numpy()
-            force[t] = total[rows]
-            body_touch[t] = (np.linalg.norm(total[links], axis=-1) > CONTACT_THRESHOLD).any(axis=-1)
-            vx[t] = b.lin_vel_b.numpy()[:, 0]
-    origin = env.c_cell_origin.numpy()[env.buf.cell.numpy()]  # each world's cell centre (its spawn point)
-    return {"pos": pos, "force": force, "body_touch": body_touch, "vx": vx, "alive": alive, "dt": env.step_dt,
-            "origin": origin}
+class FootRecorder:
+    """analysis.walk's rollout recorder (``recorder(env, t)``): per step the feet's positions and contact forces
+    (steps x worlds x feet x 3), and the reward kernel's own stumble and collision terms (steps x worlds); each
+    world's cell centre, its spawn point."""
+
+    def __init__(self):
+        self.pos, self.force, self.stumble, self.collision = [], [], [], []
+        self.origin = None
+
+    def __call__(self, env, t: int):
+        idx, n = env.index, env.num_envs
+        feet = np.asarray(idx.foot_bodies)
+        if self.origin is None:
+            self.origin = env.c_cell_origin.numpy()[env.buf.cell.numpy()]
+        self.pos.append(env.world.state_0.body_q.numpy()[np.arange(n)[:, None] * idx.bodies_per_world + feet][..., :3])
+        rows = np.arange(n)[:, None] * CONTACT_BODIES + PENALIZED + np.arange(len(feet))[None, :]  # the sensor's
+        self.force.append(env.sensor.total_force.numpy()[rows])
+        self.stumble.append(env.term_view("stumble").cpu().numpy() > 0)
+        self.collision.append(env.term_view("collision").cpu().numpy() > 0)
+
+    def traces(self, trace: dict) -> dict[str, np.ndarray]:
+        """foot_stats' input: these records beside the rollout's forward speed and first-episode mask."""
+        return {"pos": np.stack(self.pos), "force": np.stack(self.force), "stumble": np.stack(self.stumble),
+                "body_touch": np.stack(self.collision), "vx": trace["vx"], "alive": trace["alive"],
+                "dt": trace["dt"], "origin": self.origin}
 
 
 def foot_stats(tr_: dict, feet: tuple[str, ...], riser_m: float, tread_of=None) -> dict:
@@ -126,9 +121,7 @@ def foot_stats(tr_: dict, feet: tuple[str, ...], riser_m: float, tread_of=None) 
         index = tread_of(rel[..., 0], rel[..., 1])
         gap = index[..., groups["front"]].mean(axis=-1) - index[..., groups["hind"]].mean(axis=-1)
         out["still_untouched_tread_gap"] = float(gap[still & ~recent].mean())
-    # the walking reward's stumble term (legged_gym's criterion, any foot): the share of steps it is 1
-    stumble = (horizontal > STUMBLE_RATIO * np.abs(force[..., 2])).any(axis=-1)
-    out["stumble_share"] = float((stumble & alive).sum() / steps)
+    out["stumble_share"] = float((tr_["stumble"] & alive).sum() / steps)  # the walking reward's stumble term
     out["body_touch_share"] = float((tr_["body_touch"] & alive).sum() / steps)
     out["mean_vx_mps"] = float(tr_["vx"][alive].mean()) if alive.any() else None
     return out
@@ -152,26 +145,21 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"{ckpt} is a {train_env.task} policy: the stairs probe needs a walking one")
     results = []
     for ground in ("flat", "stairs_up"):
-        n = args.num_envs * len(args.vx)
-        stairs = ground != "flat"
-        reach = max(abs(v) for v in args.vx) * args.duration  # as walk_condition
-        terrain, tread_of = "flat", None
-        if stairs:
-            terrain = str(ev.stairs_terrain(ground, args.step_height, reach, cache=CACHE_DIR))
+        recorder = FootRecorder()
+        _, _, trace, _ = ev.walk_condition(ckpt, train_env, train_cfg, args.vx, num_envs=args.num_envs,
+                                           duration=args.duration, device=args.device, seed=0, ground=ground,
+                                           step_height=args.step_height, cache=CACHE_DIR, recorder=recorder)
+        tread_of = None
+        if ground != "flat":
+            reach = max(abs(v) for v in args.vx) * args.duration  # walk_condition's cell
             grid = WalkGridConfig()  # the evaluation cell's treads and plateau (terrain.walk_eval_grid)
             height = T.stairs_height(ev.stairs_cell_size(reach), args.step_height, grid.step_width, grid.plateau,
                                      up=True)
             tread_of = lambda x, y: np.rint(height(x, y) / args.step_height)  # noqa: E731
-        cfg = ev.eval_config(train_env, num_envs=n, duration=args.duration, terrain=terrain,
-                             commands={"v_x": (min(args.vx), max(args.vx)), "v_y": (0.0, 0.0),
-                                       "omega_z": (0.0, 0.0)})
-        command = np.c_[np.repeat(np.asarray(args.vx, dtype=np.float32), args.num_envs),
-                        np.zeros((n, 2), dtype=np.float32)]
-        env, _, policy = ev.commanded_policy(cfg, ground, ckpt, train_cfg, command, device=args.device, seed=0)
-        traces = foot_traces(env, policy, round(args.duration / env.step_dt))
+        traces = recorder.traces(trace)
         for k, v in enumerate(args.vx):
             w = ev.speed_worlds(k, args.num_envs)
-            part = {key: traces[key][:, w] for key in ("pos", "force", "body_touch", "vx", "alive")}
+            part = {key: traces[key][:, w] for key in ("pos", "force", "stumble", "body_touch", "vx", "alive")}
             part.update(origin=traces["origin"][w], dt=traces["dt"])
             stats = foot_stats(part, robot.LEGS, args.step_height, tread_of)
             results.append({"ground": ground, "vx_ref_mps": v, **stats})

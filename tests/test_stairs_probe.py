@@ -27,7 +27,7 @@ def _trace():
     pos = np.zeros((steps, 1, 4, 3))
     force = np.zeros((steps, 1, 4, 3))
     tread = np.array([3.0, 0.0, 40.0])  # |f_xy| / |f| = 0.075
-    face = np.array([30.0, 4.0, 5.0])  # |f_xy| / |f| = 0.986; |f_xy| = 30.3 > 5 |f_z| = 25: a stumble too
+    face = np.array([30.0, 4.0, 5.0])  # |f_xy| / |f| = 0.986
     pos[:, 0, 0, 2] = 0.05
     pos[4:8, 0, 0, 2] = [0.10, 0.20, 0.25, 0.15]
     pos[10:16, 0, 0, 2] = [0.07, 0.08, 0.06, 0.06, 0.07, 0.06]
@@ -44,9 +44,11 @@ def _trace():
     vx[2] = 0.05  # and once, long before any riser contact
     body_touch = np.zeros((steps, 1), dtype=bool)
     body_touch[[5, 6, 19]] = True  # the last one after the episode's end
+    stumble = np.zeros((steps, 1), dtype=bool)  # the reward kernel's term: on for the face contact, and after the end
+    stumble[[12, 13, 19]] = True
     pos[:, 0, :2, 0] += 1.0  # the front feet a metre ahead of the hind ones (x), for the tread gap
-    return {"pos": pos, "force": force, "body_touch": body_touch, "vx": vx, "alive": alive, "dt": DT,
-            "origin": np.array([[-0.3, 0.0, 0.3]])}
+    return {"pos": pos, "force": force, "stumble": stumble, "body_touch": body_touch, "vx": vx, "alive": alive,
+            "dt": DT, "origin": np.array([[-0.3, 0.0, 0.3]])}
 
 
 def test_foot_stats_by_hand():
@@ -64,7 +66,7 @@ def test_foot_stats_by_hand():
     assert hind["swings"] == 0 and hind["lift_m"] is None and hind["riser_contact_share"] == 0.0
     assert s["still_share"] == pytest.approx(5 / 18)  # steps 2 and 13-16
     assert s["still_at_riser_share"] == pytest.approx(4 / 5)  # 13-16 follow the contact; 2 does not
-    assert s["stumble_share"] == pytest.approx(2 / 18)  # the face contact; a tread force never is
+    assert s["stumble_share"] == pytest.approx(2 / 18)  # the face contact's steps inside the episode
     assert s["body_touch_share"] == pytest.approx(2 / 18)
     assert s["still_untouched_tread_gap"] is None  # no tread function: flat ground
     assert s["mean_vx_mps"] == pytest.approx((0.4 * 13 + 0.05) / 18)
