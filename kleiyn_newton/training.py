@@ -124,20 +124,25 @@ def env_config_to_dict(cfg: EnvConfig) -> dict:
 
 def config_changes(before: dict, after: dict, prefix: str = "") -> list[str]:
     """``key: old -> new`` for every leaf that differs between two nested config dicts (keys of either), dotted as
-    train.py's --set spells them (``env.rewards.stumble``); a key one side lacks reads as None there."""
+    train.py's --set spells them (``env.rewards.stumble``); a key one side lacks reads as None there. Tuples and lists
+    compare alike: a saved config.json holds as a list what the live config holds as a tuple."""
     out = []
     for key in sorted(set(before) | set(after), key=str):
         old, new = before.get(key), after.get(key)
         name = f"{prefix}{key}"
         if isinstance(old, dict) and isinstance(new, dict):
             out += config_changes(old, new, name + ".")
-        elif old != new:
+        elif _lists(old) != _lists(new):
             out.append(f"{name}: {old!r} -> {new!r}")
     return out
 
 
 _NESTED = {"control": ControlConfig, "randomization": RandomizationConfig, "noise": NoiseConfig,
            "curriculum": CurriculumConfig, "sim": SimConfig, "weight_assist": WeightAssistConfig}
+
+
+def _lists(value):
+    return [_lists(v) for v in value] if isinstance(value, (list, tuple)) else value
 
 
 def _tuples(value):

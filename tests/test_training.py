@@ -219,3 +219,9 @@ def test_config_changes_lists_every_changed_leaf():
              "train": {"seed": 0}}
     assert tr.config_changes(before, after) == ["env.fixed_radius: 0.3 -> 0.32", "env.rewards.stumble: None -> -1.0"]
     assert tr.config_changes(before, before) == []
+    # config.json's lists against the live config's tuples: the same value (GPU chunk 14's resumes noted them)
+    saved = {"train": {"std_cap_schedule": [0.5, 0.05, 1710, 2310], "range": [[0.2, 0.3]]}}
+    live = {"train": {"std_cap_schedule": (0.5, 0.05, 1710, 2310), "range": ((0.2, 0.3),)}}
+    assert tr.config_changes(saved, live) == []
+    assert tr.config_changes(saved, {"train": {**live["train"], "range": ((0.2, 0.4),)}}) == \
+        ["train.range: [[0.2, 0.3]] -> ((0.2, 0.4),)"]
