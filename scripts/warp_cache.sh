@@ -13,6 +13,11 @@ stash=/tmp/warp_cache_parts
 case "${1:-}" in
 pack)
     out="${2:?pack needs OUTDIR}"
+    if compgen -G "$cache/wp_*" > /dev/null; then  # Warp reads modules from $cache/VERSION/ only
+        echo "warp_cache.sh: $cache holds modules at its top; point WARP_CACHE_PATH at the folder above its" \
+            "version folder (e.g. 1.19.0/)" >&2
+        exit 1
+    fi
     mkdir -p "$out"
     tar czf - -C "$cache" . | split -b 15M -d -a 2 - "$out/warp_cache.tgz."
     du -ch "$out"/warp_cache.tgz.* | tail -1 ;;
@@ -27,6 +32,9 @@ unpack)  # every archive stashed (warp_cache.tgz.NN, warp_cache_gpu.tgz.NN, ...:
             cat "$stash/$archive".* | tar xzf - -C "$cache"
         done
         echo "warp cache: restored $(find "$cache" -name '*.meta' | wc -l) modules into $cache"
+        if compgen -G "$cache/wp_*" > /dev/null; then  # the forty-fifth session's reward part: compiled again
+            echo "warp cache: warning: a part holds modules outside a Warp version folder; they will not load" >&2
+        fi
     else
         echo "warp cache: no parts stashed; kernels compile on first use"
     fi ;;
