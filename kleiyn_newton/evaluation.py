@@ -100,7 +100,9 @@ def set_commands(env, values: np.ndarray) -> None:
 
 def load_policy(path: Path, env, train_cfg: dict, stochastic: bool = False):
     """The deterministic actor of a checkpoint (``stochastic``: sampling its action distribution, as training
-    does), checked against the environment's observation sizes."""
+    does), checked against the environment's observation sizes. The samples come from torch's global generator,
+    seeded here with the environment's seed: an evaluation with sampled actions repeats, and each policy of a
+    comparison draws the same noise whatever was evaluated before it."""
     from kleiyn_newton.training import Runner, cap_action_std  # noqa: PLC0415
 
     data = read_checkpoint(path)
@@ -111,6 +113,7 @@ def load_policy(path: Path, env, train_cfg: dict, stochastic: bool = False):
     cap_action_std(runner.alg.get_policy(), runner.std_cap_schedule, int(data.get("iter", 0)))
     actor = runner.get_inference_policy(env.device)
     if stochastic:
+        torch.manual_seed(env.cfg.seed)
         return runner, lambda obs: actor(obs, stochastic_output=True)
     return runner, actor
 

@@ -191,6 +191,13 @@ def test_play_writes_metrics_plots_recording_and_a_matching_export(trained, tmp_
     dev = draws - expected[None]
     np.testing.assert_allclose(dev.mean(axis=0), 0.0, atol=5 * std.max() / np.sqrt(len(draws)))
     np.testing.assert_allclose(dev.std(axis=0), np.broadcast_to(std, dev.shape[1:]), rtol=0.1)  # 6 sigma
+    # An evaluation with sampled actions repeats: load_policy seeds the draws with the environment's seed, whatever
+    # drew from torch's generator before (the r-sweep's arms in one command, GPU chunk 14's docs).
+    with torch.inference_mode():
+        first = ev.load_policy(tr.find_checkpoint(run), env, train_cfg, stochastic=True)[1](obs)
+        torch.rand(7)
+        sampler = ev.load_policy(tr.find_checkpoint(run), env, train_cfg, stochastic=True)[1]
+        assert torch.equal(sampler(obs), first) and not torch.equal(sampler(obs), first)
 
 
 def _cli(script: str, *args: str) -> subprocess.CompletedProcess:
