@@ -57,6 +57,17 @@ def test_rsweep_and_curves_write_their_outputs(runs, tmp_path):
     assert (out / "curves.png").stat().st_size > 10_000
 
 
+def test_rsweep_against_radius_sorts_the_fixed_arms_and_sets_cgcl_apart(tmp_path):
+    rows = [{"label": "r0.22", "fixed_radius": 0.22, "max_height_m": 0.7, "velocity_error_integral": 2.4},
+            {"label": "cgcl", "fixed_radius": None, "max_height_m": 1.5, "velocity_error_integral": 1.8},
+            {"label": "r0.30", "fixed_radius": 0.30, "max_height_m": 1.1, "velocity_error_integral": 2.0},
+            {"label": "r0.26", "fixed_radius": 0.26, "max_height_m": 0.9, "velocity_error_integral": 2.2}]
+    radii, heights, cgcl = rsweep.radius_series(rows, "max_height_m")
+    assert radii.tolist() == [0.22, 0.26, 0.30] and heights.tolist() == [0.7, 0.9, 1.1]
+    assert cgcl == [("cgcl", 1.5)]
+    assert rsweep.plot_against_radius(rows, tmp_path / "r.png").stat().st_size > 10_000
+
+
 @pytest.fixture(scope="module")
 def walk_run(tmp_path_factory):
     """A one-iteration walking run of 4 worlds."""
