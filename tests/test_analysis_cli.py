@@ -53,6 +53,7 @@ def test_rsweep_and_curves_write_their_outputs(runs, tmp_path):
     assert data["terrain"] == "boxes" and (data["wall_seeds"], data["first_wall_seed"]) == (2, 300)
     assert [r["label"] for r in data["rows"]] == ["cgcl"] and data["rows"][0]["iterations"] == 1
     assert data["rows"][0]["velocity_error_integral"] >= 0 and (out / "rsweep_z.png").is_file()
+    assert not (out / "rsweep_r.png").exists()  # against r: only with a fixed-r run
     assert curves.main([str(runs / "waist"), "--out", str(out / "curves.png")]) == 0
     assert (out / "curves.png").stat().st_size > 10_000
 

@@ -40,8 +40,10 @@ def radius_series(rows: list[dict], key: str) -> tuple[np.ndarray, np.ndarray, l
 
 
 def plot_against_radius(rows: list[dict], path: Path, title: str | None = None) -> Path:
-    """The sweep at a glance: per panel a measure against the fixed r, the CGCL runs as horizontal lines, and the
-    paper's outcome (climbs for r >= 0.26 m, not for r <= 0.24 m) as shading either side of its threshold."""
+    """The sweep at a glance: per panel a measure against the fixed r (runs of one r as points one above the other),
+    the CGCL runs as horizontal lines, and the side of the paper's threshold where it does not climb shaded."""
+    if not any(r["fixed_radius"] is not None for r in rows):
+        raise ValueError("plot_against_radius needs a fixed-r run")
     plt = pyplot()
     panels = (("max_height_m", "highest waist within the episode [m]"),
               ("velocity_error_integral", "int (v_z - v_z_ref)^2 dt [m^2/s]"))
