@@ -43,6 +43,11 @@ def chimney_terrain(width: float, *, radius: float = 0.0, roughness: float | Non
     return path
 
 
+def walk_reach(speeds, duration: float) -> float:
+    """The farthest a walking episode can go from its start at its commanded speed: what its stairs cell is sized by."""
+    return max(abs(v) for v in speeds) * duration
+
+
 def stairs_cell_size(reach: float) -> float:
     """The side of stairs_terrain's cell for episodes that walk up to ``reach`` metres from its centre."""
     return 2.0 * math.ceil(reach + 1.0)
@@ -204,7 +209,7 @@ def walk_condition(ckpt: Path, train_env: EnvConfig, train_cfg: dict, speeds: li
     v_y, omega_z))."""
     n = num_envs * len(speeds)
     stairs = ground.startswith("stairs")
-    reach = max(abs(v) for v in speeds) * duration  # the farthest an episode can walk at its command
+    reach = walk_reach(speeds, duration)
     terrain = str(stairs_terrain(ground, step_height, reach, cache=cache)) if stairs else "flat"
     cfg = eval_config(train_env, num_envs=n, duration=duration, terrain=terrain,
                       commands={"v_x": (min(speeds), max(speeds)), "v_y": (0.0, 0.0), "omega_z": (0.0, 0.0)},

@@ -151,10 +151,9 @@ def main(argv: list[str] | None = None) -> int:
                                            step_height=args.step_height, cache=CACHE_DIR, recorder=recorder)
         tread_of = None
         if ground != "flat":
-            reach = max(abs(v) for v in args.vx) * args.duration  # walk_condition's cell
             grid = WalkGridConfig()  # the evaluation cell's treads and plateau (terrain.walk_eval_grid)
-            height = T.stairs_height(ev.stairs_cell_size(reach), args.step_height, grid.step_width, grid.plateau,
-                                     up=True)
+            height = T.stairs_height(ev.stairs_cell_size(ev.walk_reach(args.vx, args.duration)), args.step_height,
+                                     grid.step_width, grid.plateau, up=True)
             tread_of = lambda x, y: np.rint(height(x, y) / args.step_height)  # noqa: E731
         traces = recorder.traces(trace)
         for k, v in enumerate(args.vx):
