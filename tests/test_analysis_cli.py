@@ -327,3 +327,33 @@ def test_climbing_evaluation_builds_the_training_boxes_when_asked(runs, monkeypa
         with pytest.raises(StopIteration):
             waist.evaluate({"waist": tr.find_checkpoint(runs / "waist")}, args, "cpu")
         assert built.pop() == (0.03, *request)  # the waist ablation's chimneys alike
+
+
+def test_curves_milestones_are_the_first_iterations_past_their_thresholds(tmp_path, capsys):
+    """--milestones against hand-found crossings on hand-written events, iterations 0-19 and a window of 3: the
+    level 0 to 9, 1 at 10-14, 9 from 15 (raw > 0 first at 10; its 3-iteration means 3.67, 6.33, 9 at 15-17: > 8
+    first at 17); the full-weight share 0 to 11, 1 from 12 (means 1/3, 2/3 at 12, 13: > 0.5 first at 13)."""
+    from torch.utils.tensorboard import SummaryWriter  # noqa: PLC0415
+
+    def write(run, share_from):
+        writer = SummaryWriter(str(run))
+        for i in range(20):
+            writer.add_scalar("Curriculum/level", 0.0 if i < 10 else 1.0 if i < 15 else 9.0, i)
+            writer.add_scalar("Curriculum/full_weight_share", float(i >= share_from), i)
+        writer.close()
+        return run
+
+    run = write(tmp_path / "run", share_from=12)
+    assert curves.milestones(curves.read_scalars(run), "climb", window=3) == [
+        ("levels first moved (a world promoted)", 10), ("half the worlds at full weight", 13),
+        ("levels past 8 of 9", 17)]
+    assert curves.milestones(curves.read_scalars(run), "walk", window=3) == [
+        ("levels first moved (a world promoted)", 10)]
+    never = write(tmp_path / "never", share_from=99)  # the share stays 0
+    assert curves.main([str(never), "--out", str(tmp_path / "c.png"), "--milestones", "--window", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "levels first moved (a world promoted): 10\n" in out
+    assert "half the worlds at full weight: not by 19\n" in out
+    assert "levels past 8 of 9: 17\n" in out
+    with pytest.raises(UserError, match="--window"):
+        curves.main([str(run), "--out", str(tmp_path / "c.png"), "--milestones", "--window", "0"])

@@ -5,7 +5,8 @@ iteration (and, on a second axis, the wall-clock training time summed over resum
 
 With --table it also prints (Markdown) each plotted tag's mean over the first and the last --window logged
 iterations between --first and --last: the "start -> end" rows of docs/training.md's tables; and those iterations'
-training time (collection + update) and median samples per second.
+training time (collection + update) and median samples per second. With --milestones it prints the iterations at
+which the curriculum's milestones were first passed (the r-sweep's "levels first moved" and the like).
 """
 
 from __future__ import annotations
@@ -41,6 +42,21 @@ PANELS = {  # title -> scalar tags drawn in it
         "episode length [s]": ["Episode/length_s"],
         "action std": ["Policy/mean_std"],
     },
+}
+
+# The curriculum's milestones a run's curves are compared by (the r-sweep's arms in docs/training.md): label, tag,
+# threshold, and whether the tag's --window moving average (True) or its raw value (False) must exceed it. A
+# world's promotion shows in the raw level at once; the weight and the levels as a whole are read smoothed, as the
+# figures draw them.
+MILESTONES = {
+    "climb": [
+        ("levels first moved (a world promoted)", "Curriculum/level", 0.0, False),
+        ("half the worlds at full weight", "Curriculum/full_weight_share", 0.5, True),
+        ("levels past 8 of 9", "Curriculum/level", 8.0, True),
+    ],
+    "walk": [
+        ("levels first moved (a world promoted)", "Curriculum/level", 0.0, False),
+    ],
 }
 
 
@@ -117,6 +133,19 @@ def span_timing(scalars: dict, first: int | None = None, last: int | None = None
     return int(keep.sum()), float((collect[keep] + learn[keep]).sum() / 60.0), median_fps
 
 
+def milestones(scalars: dict, task: str = "climb", window: int = 20) -> list[tuple[str, int | None]]:
+    """(label, first iteration past the threshold, None if never) for each of MILESTONES[task] whose tag the run
+    logged."""
+    rows = []
+    for label, tag, threshold, smoothed in MILESTONES[task]:
+        if tag not in scalars:
+            continue
+        steps, values, _ = scalars[tag]
+        past = (smooth(values, window) if smoothed else values) > threshold
+        rows.append((label, int(steps[np.argmax(past)]) if past.any() else None))
+    return rows
+
+
 def run_task(run_dir: Path) -> str:
     """The task a run trained (its config.json; both tasks log the same episode statistics, so the tags cannot
     tell); "climb" for a directory without one."""
@@ -182,12 +211,14 @@ def main(argv: list[str] | None = None) -> int:
                    help="also print each plotted tag's mean over the first and last --window iterations")
     p.add_argument("--first", type=int, default=None, help="--table: skip iterations before this one")
     p.add_argument("--last", type=int, default=None, help="--table: skip iterations after this one")
+    p.add_argument("--milestones", action="store_true",
+                   help="also print the iteration at which each of the curriculum's milestones was first passed")
     args = p.parse_args(argv)
     run_dir = Path(args.run_dir)
     if not run_dir.is_dir():
         raise UserError(f"not a directory: {run_dir}")
-    if args.table and args.window < 1:
-        raise UserError(f"--table needs --window of at least 1, got {args.window}")
+    if (args.table or args.milestones) and args.window < 1:
+        raise UserError(f"--table and --milestones need --window of at least 1, got {args.window}")
     scalars = read_scalars(run_dir)
     out = plot(run_dir, Path(args.out) if args.out else run_dir / "curves.png", window=args.window, scalars=scalars)
     print(f"wrote {out}")
@@ -206,6 +237,10 @@ def main(argv: list[str] | None = None) -> int:
         if timing:
             n, minutes, fps = timing
             print(f"{n} iterations logged, {minutes:.1f} min of collection + update, median {fps:,.0f} samples/s")
+    if args.milestones:
+        last = int(max(steps[-1] for steps, _, _ in scalars.values()))
+        for label, it in milestones(scalars, run_task(run_dir), args.window):
+            print(f"{label}: {'not by ' + str(last) if it is None else it}")
     return 0
 
 
