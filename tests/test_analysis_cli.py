@@ -335,25 +335,31 @@ def test_curves_milestones_are_the_first_iterations_past_their_thresholds(tmp_pa
     first at 17); the full-weight share 0 to 11, 1 from 12 (means 1/3, 2/3 at 12, 13: > 0.5 first at 13)."""
     from torch.utils.tensorboard import SummaryWriter  # noqa: PLC0415
 
-    def write(run, share_from):
+    def write(run, share_from, first_level=0.0):
         writer = SummaryWriter(str(run))
         for i in range(20):
-            writer.add_scalar("Curriculum/level", 0.0 if i < 10 else 1.0 if i < 15 else 9.0, i)
+            writer.add_scalar("Curriculum/level", first_level if i < 10 else 1.0 if i < 15 else 9.0, i)
             writer.add_scalar("Curriculum/full_weight_share", float(i >= share_from), i)
         writer.close()
         return run
 
     run = write(tmp_path / "run", share_from=12)
-    assert curves.milestones(curves.read_scalars(run), "climb", window=3) == [
-        ("levels first moved (a world promoted)", 10), ("half the worlds at full weight", 13),
-        ("levels past 8 of 9", 17)]
-    assert curves.milestones(curves.read_scalars(run), "walk", window=3) == [
-        ("levels first moved (a world promoted)", 10)]
+    assert curves.milestones(curves.read_scalars(run), window=3) == [
+        ("levels first moved (a world promoted)", 10, False), ("half the worlds at full weight", 13, False),
+        ("mean level past 8", 17, False)]
+    forked = write(tmp_path / "forked", share_from=0, first_level=2.0)  # past both from its first iteration
+    assert curves.milestones(curves.read_scalars(forked), window=3)[:2] == [
+        ("levels first moved (a world promoted)", 0, True), ("half the worlds at full weight", 0, True)]
     never = write(tmp_path / "never", share_from=99)  # the share stays 0
     assert curves.main([str(never), "--out", str(tmp_path / "c.png"), "--milestones", "--window", "3"]) == 0
+    assert curves.main([str(forked), "--out", str(tmp_path / "c.png"), "--milestones", "--window", "3"]) == 0
     out = capsys.readouterr().out
     assert "levels first moved (a world promoted): 10\n" in out
     assert "half the worlds at full weight: not by 19\n" in out
-    assert "levels past 8 of 9: 17\n" in out
+    assert "mean level past 8: 17\n" in out
+    assert "levels first moved (a world promoted): already at 0, the first logged iteration\n" in out
     with pytest.raises(UserError, match="--window"):
         curves.main([str(run), "--out", str(tmp_path / "c.png"), "--milestones", "--window", "0"])
+    (run / "config.json").write_text(json.dumps({"env": {"task": "walk"}}))
+    with pytest.raises(UserError, match="only the climbing curriculum"):
+        curves.main([str(run), "--out", str(tmp_path / "c.png"), "--milestones"])

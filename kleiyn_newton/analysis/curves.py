@@ -6,7 +6,7 @@ iteration (and, on a second axis, the wall-clock training time summed over resum
 With --table it also prints (Markdown) each plotted tag's mean over the first and the last --window logged
 iterations between --first and --last: the "start -> end" rows of docs/training.md's tables; and those iterations'
 training time (collection + update) and median samples per second. With --milestones it prints the iterations at
-which the curriculum's milestones were first passed (the r-sweep's "levels first moved" and the like).
+which the climbing curriculum's milestones were first passed (the r-sweep's "levels first moved" and the like).
 """
 
 from __future__ import annotations
@@ -44,21 +44,15 @@ PANELS = {  # title -> scalar tags drawn in it
     },
 }
 
-# The curriculum's milestones a run's curves are compared by (the r-sweep's arms in docs/training.md): label, tag,
-# threshold, and whether the tag's --window moving average (True) or its raw value (False) must exceed it. A
+# The climbing curriculum's milestones its runs are compared by (the r-sweep's arms in docs/training.md): label,
+# tag, threshold, and whether the tag's --window moving average (True) or its raw value (False) must exceed it. A
 # world's promotion shows in the raw level at once; the weight and the levels as a whole are read smoothed, as the
-# figures draw them.
-MILESTONES = {
-    "climb": [
-        ("levels first moved (a world promoted)", "Curriculum/level", 0.0, False),
-        ("half the worlds at full weight", "Curriculum/full_weight_share", 0.5, True),
-        ("levels past 8 of 9", "Curriculum/level", 8.0, True),
-    ],
-    "walk": [
-        ("levels first moved (a world promoted)", "Curriculum/level", 0.0, False),
-    ],
-}
-
+# figures draw them. The walking levels move both ways from the start, so they have none.
+MILESTONES = [
+    ("levels first moved (a world promoted)", "Curriculum/level", 0.0, False),
+    ("half the worlds at full weight", "Curriculum/full_weight_share", 0.5, True),
+    ("mean level past 8", "Curriculum/level", 8.0, True),
+]
 
 def read_scalars(run_dir: Path) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """tag -> (iterations, values, wall times) over all event files of a run (one per resumed chunk); where
@@ -133,18 +127,17 @@ def span_timing(scalars: dict, first: int | None = None, last: int | None = None
     return int(keep.sum()), float((collect[keep] + learn[keep]).sum() / 60.0), median_fps
 
 
-def milestones(scalars: dict, task: str = "climb", window: int = 20) -> list[tuple[str, int | None]]:
-    """(label, first iteration past the threshold, None if never) for each of MILESTONES[task] whose tag the run
-    logged."""
+def milestones(scalars: dict, window: int = 20) -> list[tuple[str, int | None, bool]]:
+    """(label, first iteration past the threshold or None if never, whether it was past already at the run's first
+    logged iteration: a fork or a run started on a higher level) for each MILESTONES entry whose tag the run logged."""
     rows = []
-    for label, tag, threshold, smoothed in MILESTONES[task]:
+    for label, tag, threshold, smoothed in MILESTONES:
         if tag not in scalars:
             continue
         steps, values, _ = scalars[tag]
         past = (smooth(values, window) if smoothed else values) > threshold
-        rows.append((label, int(steps[np.argmax(past)]) if past.any() else None))
+        rows.append((label, int(steps[np.argmax(past)]) if past.any() else None, bool(past[0])))
     return rows
-
 
 def run_task(run_dir: Path) -> str:
     """The task a run trained (its config.json; both tasks log the same episode statistics, so the tags cannot
@@ -212,13 +205,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--first", type=int, default=None, help="--table: skip iterations before this one")
     p.add_argument("--last", type=int, default=None, help="--table: skip iterations after this one")
     p.add_argument("--milestones", action="store_true",
-                   help="also print the iteration at which each of the curriculum's milestones was first passed")
+                   help="also print the iteration at which each of the climbing curriculum's milestones was "
+                        "first passed")
     args = p.parse_args(argv)
     run_dir = Path(args.run_dir)
     if not run_dir.is_dir():
         raise UserError(f"not a directory: {run_dir}")
     if (args.table or args.milestones) and args.window < 1:
         raise UserError(f"--table and --milestones need --window of at least 1, got {args.window}")
+    if args.milestones and run_task(run_dir) != "climb":
+        raise UserError("--milestones: only the climbing curriculum has milestones (the walking levels move both ways)")
     scalars = read_scalars(run_dir)
     out = plot(run_dir, Path(args.out) if args.out else run_dir / "curves.png", window=args.window, scalars=scalars)
     print(f"wrote {out}")
@@ -239,8 +235,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{n} iterations logged, {minutes:.1f} min of collection + update, median {fps:,.0f} samples/s")
     if args.milestones:
         last = int(max(steps[-1] for steps, _, _ in scalars.values()))
-        for label, it in milestones(scalars, run_task(run_dir), args.window):
-            print(f"{label}: {'not by ' + str(last) if it is None else it}")
+        for label, it, from_start in milestones(scalars, args.window):
+            when = f"not by {last}" if it is None else f"already at {it}, the first logged iteration" if from_start \
+                else str(it)
+            print(f"{label}: {when}")
     return 0
 
 
