@@ -54,6 +54,7 @@ MILESTONES = [
     ("mean level past 8", "Curriculum/level", 8.0, True),
 ]
 
+
 def read_scalars(run_dir: Path) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """tag -> (iterations, values, wall times) over all event files of a run (one per resumed chunk); where
     chunks overlap (a resume repeats no iteration, but a crashed chunk may) the later file wins."""
@@ -139,6 +140,7 @@ def milestones(scalars: dict, window: int = 20) -> list[tuple[str, int | None, b
         rows.append((label, int(steps[np.argmax(past)]) if past.any() else None, bool(past[0])))
     return rows
 
+
 def run_task(run_dir: Path) -> str:
     """The task a run trained (its config.json; both tasks log the same episode statistics, so the tags cannot
     tell); "climb" for a directory without one."""
@@ -213,13 +215,15 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"not a directory: {run_dir}")
     if (args.table or args.milestones) and args.window < 1:
         raise UserError(f"--table and --milestones need --window of at least 1, got {args.window}")
-    if args.milestones and run_task(run_dir) != "climb":
+    task = run_task(run_dir)  # before the events are read: a bad config.json fails at once
+    if args.milestones and task != "climb":
         raise UserError("--milestones: only the climbing curriculum has milestones (the walking levels move both ways)")
     scalars = read_scalars(run_dir)
-    out = plot(run_dir, Path(args.out) if args.out else run_dir / "curves.png", window=args.window, scalars=scalars)
+    out = plot(run_dir, Path(args.out) if args.out else run_dir / "curves.png", task=task, window=args.window,
+               scalars=scalars)
     print(f"wrote {out}")
     if args.table:
-        tags = [tag for panel in PANELS[run_task(run_dir)].values() for tag in panel]
+        tags = [tag for panel in PANELS[task].values() for tag in panel]
         rows = start_end_means(scalars, tags, args.first, args.last, args.window)
         if not rows:  # as analysis.checkpoints does for an empty range, rather than print a header alone
             since = "the start" if args.first is None else args.first
