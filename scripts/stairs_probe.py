@@ -50,13 +50,14 @@ class FootRecorder:
         self.origin = None
 
     def __call__(self, env, t: int):
-        idx, n = env.index, env.num_envs
-        feet = np.asarray(idx.foot_bodies)
-        if self.origin is None:
+        if self.origin is None:  # the first step: the index arrays, the same for every step after
+            idx, n = env.index, env.num_envs
+            feet = np.asarray(idx.foot_bodies)
             self.origin = env.c_cell_origin.numpy()[env.buf.cell.numpy()]
-        self.pos.append(env.world.state_0.body_q.numpy()[np.arange(n)[:, None] * idx.bodies_per_world + feet][..., :3])
-        rows = np.arange(n)[:, None] * CONTACT_BODIES + PENALIZED + np.arange(len(feet))[None, :]  # the sensor's
-        self.force.append(env.sensor.total_force.numpy()[rows])
+            self._bodies = np.arange(n)[:, None] * idx.bodies_per_world + feet
+            self._rows = np.arange(n)[:, None] * CONTACT_BODIES + PENALIZED + np.arange(len(feet))[None, :]  # sensor's
+        self.pos.append(env.world.state_0.body_q.numpy()[self._bodies][..., :3])
+        self.force.append(env.sensor.total_force.numpy()[self._rows])
         self.stumble.append(env.term_view("stumble").cpu().numpy() > 0)
         self.collision.append(env.term_view("collision").cpu().numpy() > 0)
 
