@@ -303,6 +303,31 @@ def test_curves_table_means_the_first_and_last_window_within_the_bounds(tmp_path
         curves.main([str(run), "--out", str(tmp_path / "c.png"), "--table", "--first", "200"])
 
 
+def test_curves_take_overlapping_chunks_in_training_order_not_file_times(tmp_path):
+    """A crashed chunk (iterations 0-9, value 1) and its rerun (5-9, value 2): the rerun wins where they overlap,
+    by the creation times in the files' names, although a checkout left the crashed chunk's file newer on disk."""
+    import os  # noqa: PLC0415
+
+    from torch.utils.tensorboard import SummaryWriter  # noqa: PLC0415
+
+    run = tmp_path / "run"
+    for stamp, steps, value, mtime in ((1_000_000_000, range(10), 1.0, 3e9), (2_000_000_000, range(5, 10), 2.0, 1e9)):
+        part = tmp_path / f"part{stamp}"
+        writer = SummaryWriter(str(part))
+        for i in steps:
+            writer.add_scalar("Episode/success", value, i)
+        writer.close()
+        (src,) = part.glob("events.out.tfevents.*")
+        fields = src.name.split(".")
+        fields[3] = str(stamp)
+        run.mkdir(exist_ok=True)
+        dst = run / ".".join(fields)
+        src.rename(dst)
+        os.utime(dst, (mtime, mtime))
+    steps, values, _ = curves.read_scalars(run)["Episode/success"]
+    assert list(steps) == list(range(10)) and list(values) == [1.0] * 5 + [2.0] * 5
+
+
 def test_climbing_evaluation_builds_the_training_boxes_when_asked(runs, monkeypatch):
     """--boxes asks the evaluation for its chimneys as the training's boxes (the walls as tiles), not as meshes;
     --wall-seeds and --first-wall-seed for the chimneys' seeds (default: seed 0 alone); in analysis.climb and in

@@ -55,12 +55,21 @@ MILESTONES = [
 ]
 
 
+def event_file_order(path: Path) -> tuple[float, float]:
+    """Chunks in the order they trained: by the creation time that TensorBoard writes into the file's name
+    (events.out.tfevents.<unix time>.<host>.<pid>.<n>), not the file's mtime, which a git checkout or a copy resets;
+    the mtime only for a name without one."""
+    fields = path.name.split(".")
+    stamp = fields[3] if len(fields) > 3 else ""
+    return (float(stamp), 0.0) if stamp.isdigit() else (float("inf"), path.stat().st_mtime)
+
+
 def read_scalars(run_dir: Path) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """tag -> (iterations, values, wall times) over all event files of a run (one per resumed chunk); where
     chunks overlap (a resume repeats no iteration, but a crashed chunk may) the later file wins."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator  # noqa: PLC0415
 
-    files = sorted(run_dir.glob("events.out.tfevents.*"), key=lambda p: p.stat().st_mtime)
+    files = sorted(run_dir.glob("events.out.tfevents.*"), key=event_file_order)
     if not files:
         raise UserError(f"no TensorBoard event files in {run_dir}")
     merged: dict[str, dict[int, tuple[float, float]]] = {}
