@@ -20,6 +20,14 @@ class ArgumentParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
+def parse_labelled_path(option: str, text: str, example: str) -> tuple[str, str]:
+    """LABEL=PATH, one item of an option that names several runs (analysis.rsweep's and analysis.compare's --run)."""
+    label, sep, path = text.partition("=")
+    if not sep or not label or not path:
+        raise UserError(f"bad {option} {text!r}: expected LABEL=PATH, e.g. {example}")
+    return label, path
+
+
 def check_within(option: str, values, bounds: tuple[float, float], what: str) -> None:
     """A UserError naming ``option`` unless each of ``values`` (a number or a list; None: not given) lies within
     ``bounds`` [m], which are what ``what`` supports."""

@@ -13,7 +13,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import train  # noqa: E402
-from kleiyn_newton.analysis import checkpoints, climb, curriculum, curves, rsweep, waist, walk  # noqa: E402
+from kleiyn_newton.analysis import checkpoints, climb, compare, curriculum, curves, rsweep, waist, walk  # noqa: E402
 from kleiyn_newton.cli import UserError  # noqa: E402
 
 
@@ -326,6 +326,49 @@ def test_curves_take_overlapping_chunks_in_training_order_not_file_times(tmp_pat
         os.utime(dst, (mtime, mtime))
     steps, values, _ = curves.read_scalars(run)["Episode/success"]
     assert list(steps) == list(range(10)) and list(values) == [1.0] * 5 + [2.0] * 5
+
+
+def test_compare_tables_each_run_at_one_iteration_against_hand_computed_means(tmp_path, capsys):
+    """Two hand-written climbing runs, iterations 0-29, --at 19 --window 5 --last 25: run a's success is i/20
+    (mean over 15-19: 17/20 = 0.85) and its level 0 until 11, then 1 (first moved at 12; mean 1 over 15-19); run b
+    logs only from 10 (a fork), success 0.5 and level 0 throughout (not by 19). Neither logged falls ("-")."""
+    from torch.utils.tensorboard import SummaryWriter  # noqa: PLC0415
+
+    for name, first, success, level in (("a", 0, lambda i: i / 20, lambda i: float(i >= 12)),
+                                        ("b", 10, lambda i: 0.5, lambda i: 0.0)):
+        writer = SummaryWriter(str(tmp_path / name))
+        for i in range(first, 30):
+            writer.add_scalar("Episode/success", success(i), i)
+            writer.add_scalar("Curriculum/level", level(i), i)
+        writer.close()
+    png = tmp_path / "cmp.png"
+    runs = ["--run", f"a={tmp_path / 'a'}", "--run", f"b={tmp_path / 'b'}"]
+    assert compare.main([*runs, "--out", str(png), "--at", "19", "--window", "5", "--last", "25"]) == 0
+    assert png.stat().st_size > 10_000
+    lines = capsys.readouterr().out.splitlines()
+    header = [c.strip() for c in lines[1].strip("|").split("|")]
+    rows = {cells[0]: dict(zip(header, cells)) for cells in
+            ([c.strip() for c in line.strip("|").split("|")] for line in lines[3:5])}
+    assert rows["a"]["iterations to"] == "19" and rows["b"]["iterations to"] == "19"
+    assert rows["a"]["levels first moved (a world promoted)"] == "12"
+    assert rows["b"]["levels first moved (a world promoted)"] == "not by 19"
+    assert float(rows["a"]["success (3 m reached)"]) == pytest.approx(0.85)
+    assert float(rows["b"]["success (3 m reached)"]) == pytest.approx(0.5)
+    assert rows["a"]["curriculum level"] == "1" and rows["b"]["curriculum level"] == "0"
+    assert rows["a"]["falls"] == "-"
+    scalars = compare.crop(curves.read_scalars(tmp_path / "a"), 25)
+    assert compare.last_iteration(scalars) == 25 and compare.first_promotion(scalars, 5) == 12
+    with pytest.raises(UserError, match="logged no iteration up to it"):
+        compare.main([*runs, "--out", str(png), "--at", "5"])  # b starts at 10
+    with pytest.raises(UserError, match="each label once"):
+        compare.main(["--run", f"a={tmp_path / 'a'}", "--run", f"a={tmp_path / 'b'}", "--out", str(png)])
+    with pytest.raises(UserError, match="expected LABEL=PATH"):
+        compare.main(["--run", str(tmp_path / "a"), "--out", str(png)])
+    with pytest.raises(UserError, match="past --last"):
+        compare.main([*runs, "--out", str(png), "--at", "26", "--last", "25"])
+    (tmp_path / "b" / "config.json").write_text(json.dumps({"env": {"task": "walk"}}))
+    with pytest.raises(UserError, match="different tasks"):
+        compare.main([*runs, "--out", str(png)])
 
 
 def test_climbing_evaluation_builds_the_training_boxes_when_asked(runs, monkeypatch):

@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from kleiyn_newton.cli import (
-    ArgumentParser, UserError, add_evaluation_args, add_wall_args, check_evaluation_args, check_wall_args, load_stack,
-    run_main,
+    ArgumentParser, add_evaluation_args, add_wall_args, check_evaluation_args, check_wall_args, load_stack,
+    parse_labelled_path, run_main,
 )
 from kleiyn_newton.plotting import pyplot, save
 
@@ -66,13 +66,6 @@ def plot_against_radius(rows: list[dict], path: Path, title: str | None = None) 
     return save(fig, path)
 
 
-def parse_run(text: str) -> tuple[str, str]:
-    label, sep, path = text.partition("=")
-    if not sep or not label or not path:
-        raise UserError(f"bad --run {text!r}: expected LABEL=PATH, e.g. r0.26=logs/climb/r0.26")
-    return label, path
-
-
 def main(argv: list[str] | None = None) -> int:
     p = ArgumentParser(prog="python -m kleiyn_newton.analysis.rsweep", description=__doc__,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -85,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     check_evaluation_args(args)
     check_wall_args(args)
-    runs = [parse_run(r) for r in args.run]
+    runs = [parse_labelled_path("--run", r, "r0.26=logs/climb/r0.26") for r in args.run]
     device = load_stack(args.device)
     from kleiyn_newton import evaluation as ev  # noqa: PLC0415
     from kleiyn_newton import training as tr  # noqa: PLC0415
