@@ -2,8 +2,8 @@
 r-sweep") or any runs of one task. A panel per measure, smoothed as analysis.curves draws it, against the iteration;
 a climbing run's legend entry says where its levels first moved (a world promoted).
 
-    python -m kleiyn_newton.analysis.compare --run r0.30=checkpoints/climb/r0.30 --run cgcl=checkpoints/climb/CGCL \
-        --out docs/rsweep_training.png [--last 1709] [--at 821]
+    python -m kleiyn_newton.analysis.compare --run r0.30=checkpoints/climb/r0.30 --run cgcl=DIR ... --out FIG.png
+        [--last 1709] [--at 821]
 
 --last drops what a run logged past that iteration (an arm trained on past the sweep's budget). --at N also prints
 (Markdown) each run's means over the --window logged iterations up to N and, for climbing runs, the iterations of
@@ -16,9 +16,7 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from kleiyn_newton.analysis.curves import milestones, read_scalars, run_task, smooth, start_end_means
+from kleiyn_newton.analysis.curves import MILESTONES, milestones, read_scalars, run_task, smooth, start_end_means
 from kleiyn_newton.cli import ArgumentParser, UserError, parse_labelled_path, run_main
 from kleiyn_newton.plotting import pyplot, save
 
@@ -38,7 +36,7 @@ PANELS = {  # title -> the scalar tag drawn, per task
         "distance walked [m]": "Episode/distance",
     },
 }
-FIRST_PROMOTION = "levels first moved (a world promoted)"  # curves.MILESTONES' first label
+FIRST_PROMOTION = MILESTONES[0][0]  # "levels first moved (a world promoted)"
 
 
 def crop(scalars: dict, last: int | None) -> dict:
@@ -83,8 +81,8 @@ def plot(runs: list[tuple[str, dict]], task: str, out: Path, window: int, at: in
     for ax in axes[-1]:
         ax.set_xlabel("PPO iteration")
     axes.flat[0].legend(fontsize=7, loc="best")
-    fig.suptitle(f"training curves, smoothed over {window} iterations" + (f"; dotted: iteration {at}" if at else ""),
-                 fontsize=11)
+    dotted = "" if at is None else f"; dotted: iteration {at}"
+    fig.suptitle(f"training curves, smoothed over {window} iterations{dotted}", fontsize=11)
     return save(fig, out, dpi=110)
 
 
@@ -92,7 +90,7 @@ def table_at(runs: list[tuple[str, dict]], task: str, at: int, window: int) -> l
     """Markdown rows: per run the last iteration logged up to ``at``, (climbing) the milestones' iterations up to it,
     and each panel's mean over the ``window`` logged iterations up to it."""
     panels = PANELS[task]
-    names = [label for label, _, _ in milestones(runs[0][1], window)] if task == "climb" else []
+    names = [label for label, _, _, _ in MILESTONES] if task == "climb" else []
     lines = ["| run | iterations to | " + " | ".join(names + list(panels)) + " |",
              "|---" * (2 + len(names) + len(panels)) + "|"]
     for label, scalars in runs:
