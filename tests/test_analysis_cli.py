@@ -357,7 +357,7 @@ def test_compare_tables_each_run_at_one_iteration_against_hand_computed_means(tm
     assert rows["a"]["curriculum level"] == "1" and rows["b"]["curriculum level"] == "0"
     assert rows["a"]["falls"] == "-"
     scalars = compare.crop(curves.read_scalars(tmp_path / "a"), 25)
-    assert compare.last_iteration(scalars) == 25 and compare.first_promotion(scalars, 5) == 12
+    assert curves.last_iteration(scalars) == 25 and compare.first_promotion(scalars, 5) == 12
     with pytest.raises(UserError, match="logged no iteration up to it"):
         compare.main([*runs, "--out", str(png), "--at", "5"])  # b starts at 10
     with pytest.raises(UserError, match="each label once"):

@@ -16,7 +16,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from kleiyn_newton.analysis.curves import MILESTONES, milestones, read_scalars, run_task, smooth, start_end_means
+from kleiyn_newton.analysis.curves import (
+    MILESTONES, last_iteration, milestones, read_scalars, run_task, smooth, start_end_means,
+)
 from kleiyn_newton.cli import ArgumentParser, UserError, parse_labelled_path, run_main
 from kleiyn_newton.plotting import pyplot, save
 
@@ -49,10 +51,6 @@ def crop(scalars: dict, last: int | None) -> dict:
         if keep.any():
             out[tag] = (steps[keep], values[keep], walls[keep])
     return out
-
-
-def last_iteration(scalars: dict) -> int:
-    return int(max(steps[-1] for steps, _, _ in scalars.values()))
 
 
 def first_promotion(scalars: dict, window: int) -> int | None:

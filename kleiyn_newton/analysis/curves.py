@@ -137,6 +137,11 @@ def span_timing(scalars: dict, first: int | None = None, last: int | None = None
     return int(keep.sum()), float((collect[keep] + learn[keep]).sum() / 60.0), median_fps
 
 
+def last_iteration(scalars: dict) -> int:
+    """The last iteration the run logged, over all its tags."""
+    return int(max(steps[-1] for steps, _, _ in scalars.values()))
+
+
 def milestones(scalars: dict, window: int = 20) -> list[tuple[str, int | None, bool]]:
     """(label, first iteration past the threshold or None if never, whether it was past already at the run's first
     logged iteration: a fork or a run started on a higher level) for each MILESTONES entry whose tag the run logged."""
@@ -247,7 +252,7 @@ def main(argv: list[str] | None = None) -> int:
             n, minutes, fps = timing
             print(f"{n} iterations logged, {minutes:.1f} min of collection + update, median {fps:,.0f} samples/s")
     if args.milestones:
-        last = int(max(steps[-1] for steps, _, _ in scalars.values()))
+        last = last_iteration(scalars)
         for label, it, from_start in milestones(scalars, args.window):
             when = f"not by {last}" if it is None else f"already at {it}, the first logged iteration" if from_start \
                 else str(it)
