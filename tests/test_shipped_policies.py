@@ -17,7 +17,7 @@ from kleiyn_newton import evaluation as ev
 from kleiyn_newton import training as tr
 
 ROOT = Path(__file__).resolve().parents[1]
-WALK_RUN = ROOT / "checkpoints" / "walk" / "heading"
+WALK_RUN = ROOT / "checkpoints" / "walk" / "heading_stumble"
 CLIMB_RUN = ROOT / "checkpoints" / "climb" / "grip_seeds32"
 
 
